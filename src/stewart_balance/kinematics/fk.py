@@ -15,8 +15,6 @@ from stewart_balance.kinematics.ik import LIMIT_TOLERANCE_RAD
 
 MAX_ITERATIONS = 30
 STEP_TOLERANCE_RAD = 1e-13
-# Pairs (i, j) of the three triangle sides, in the order of Geometry.pair_*.
-_PAIRS = ((0, 1), (1, 2), (2, 0))
 
 
 def pose_from_motor_angles(
@@ -56,46 +54,54 @@ def pose_from_motor_angles(
                 leg, "motor limit", over, "rad", f"{math.degrees(over):.3f}° above the upper limit"
             )
     l1, l2, rb = geom.crank_length_m, geom.rod_length_m, geom.base_radius_m
-    kr = [rb + l1 * math.cos(motor_angles_rad[i]) for i in range(3)]  # knee radial
-    kh = [l1 * math.sin(motor_angles_rad[i]) for i in range(3)]  # knee height
-    alpha = list(guess_knee_rad) if guess_knee_rad is not None else [geom.home_knee_rad] * 3
-    rho = [0.0, 0.0, 0.0]
-    hh = [0.0, 0.0, 0.0]
-    drho = [0.0, 0.0, 0.0]
-    dh = [0.0, 0.0, 0.0]
+    # Unrolled over the three legs and the three sides (pairs (0, 1), (1, 2), (2, 0)):
+    # this runs every tick in the simulator's plant, and scalar locals are several times
+    # faster than small lists in CPython (and unboxed when compiled, see setup.py).
+    th0, th1, th2 = motor_angles_rad[0], motor_angles_rad[1], motor_angles_rad[2]
+    kr0, kr1, kr2 = rb + l1 * math.cos(th0), rb + l1 * math.cos(th1), rb + l1 * math.cos(th2)
+    kh0, kh1, kh2 = l1 * math.sin(th0), l1 * math.sin(th1), l1 * math.sin(th2)
+    if guess_knee_rad is not None:
+        a0, a1, a2 = guess_knee_rad[0], guess_knee_rad[1], guess_knee_rad[2]
+    else:
+        a0 = a1 = a2 = geom.home_knee_rad
+    c01, c12, c20 = geom.pair_cos
+    d01, d12, d20 = geom.pair_dist2
     iterations = 0
     converged = False
     residual = math.inf
     while iterations < MAX_ITERATIONS:
         iterations += 1
-        for i in range(3):
-            ca, sa = math.cos(alpha[i]), math.sin(alpha[i])
-            rho[i] = kr[i] + l2 * ca
-            hh[i] = kh[i] + l2 * sa
-            drho[i] = -l2 * sa
-            dh[i] = l2 * ca
-        f = [0.0, 0.0, 0.0]
-        jac = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-        for k in range(3):
-            i, j = _PAIRS[k]
-            cij = geom.pair_cos[k]
-            dz = hh[i] - hh[j]
-            f[k] = (
-                rho[i] * rho[i] + rho[j] * rho[j] - 2.0 * rho[i] * rho[j] * cij + dz * dz
-            ) - geom.pair_dist2[k]
-            jac[k][i] = 2.0 * (rho[i] - rho[j] * cij) * drho[i] + 2.0 * dz * dh[i]
-            jac[k][j] = 2.0 * (rho[j] - rho[i] * cij) * drho[j] - 2.0 * dz * dh[j]
-        residual = max(abs(f[0]), abs(f[1]), abs(f[2]))
-        step = _solve3(jac, f)
+        ca, sa = math.cos(a0), math.sin(a0)
+        r0, h0, dr0, dh0 = kr0 + l2 * ca, kh0 + l2 * sa, -l2 * sa, l2 * ca
+        ca, sa = math.cos(a1), math.sin(a1)
+        r1, h1, dr1, dh1 = kr1 + l2 * ca, kh1 + l2 * sa, -l2 * sa, l2 * ca
+        ca, sa = math.cos(a2), math.sin(a2)
+        r2, h2, dr2, dh2 = kr2 + l2 * ca, kh2 + l2 * sa, -l2 * sa, l2 * ca
+        # F_k = |C_i - C_j|² - |P_i - P_j|² and its two nonzero Jacobian entries per row.
+        dz = h0 - h1
+        f0 = (r0 * r0 + r1 * r1 - 2.0 * r0 * r1 * c01 + dz * dz) - d01
+        j00 = 2.0 * (r0 - r1 * c01) * dr0 + 2.0 * dz * dh0
+        j01 = 2.0 * (r1 - r0 * c01) * dr1 - 2.0 * dz * dh1
+        dz = h1 - h2
+        f1 = (r1 * r1 + r2 * r2 - 2.0 * r1 * r2 * c12 + dz * dz) - d12
+        j11 = 2.0 * (r1 - r2 * c12) * dr1 + 2.0 * dz * dh1
+        j12 = 2.0 * (r2 - r1 * c12) * dr2 - 2.0 * dz * dh2
+        dz = h2 - h0
+        f2 = (r2 * r2 + r0 * r0 - 2.0 * r2 * r0 * c20 + dz * dz) - d20
+        j22 = 2.0 * (r2 - r0 * c20) * dr2 + 2.0 * dz * dh2
+        j20 = 2.0 * (r0 - r2 * c20) * dr0 - 2.0 * dz * dh0
+        residual = max(abs(f0), abs(f1), abs(f2))
+        step = _solve3(j00, j01, 0.0, 0.0, j11, j12, j20, 0.0, j22, f0, f1, f2)
         if step is None:
             raise AssemblyError(
                 f"motor angles {_fmt(motor_angles_rad)} rad: the leg Jacobian is singular "
                 f"after {iterations} iterations (a singular pose; no unique assembly)"
             )
-        biggest = max(abs(step[0]), abs(step[1]), abs(step[2]))
-        alpha[0] -= step[0]
-        alpha[1] -= step[1]
-        alpha[2] -= step[2]
+        s0, s1, s2 = step
+        biggest = max(abs(s0), abs(s1), abs(s2))
+        a0 -= s0
+        a1 -= s1
+        a2 -= s2
         if not biggest < 1.0:  # also catches NaN
             # Newton is leaving the basin: no assembly near the guess.
             break
@@ -111,22 +117,30 @@ def pose_from_motor_angles(
             f"meet the platform triangle (residual {residual:.3g} m² after {iterations} "
             "Newton iterations)"
         )
+    alpha = (a0, a1, a2)
+    kr, kh = (kr0, kr1, kr2), (kh0, kh1, kh2)
+    rho = [0.0, 0.0, 0.0]
+    hh = [0.0, 0.0, 0.0]
+    home_bend = math.sin(geom.home_knee_rad - geom.home_motor_angle_rad)
     for i in range(3):
         ca, sa = math.cos(alpha[i]), math.sin(alpha[i])
         rho[i] = kr[i] + l2 * ca
         hh[i] = kh[i] + l2 * sa
         # Knee branch: the rod must bend the same way relative to the crank as at home.
         bend = math.sin(alpha[i] - motor_angles_rad[i])
-        home_bend = math.sin(geom.home_knee_rad - geom.home_motor_angle_rad)
         if bend * home_bend <= 0.0:
             raise AssemblyError(
                 f"motor angles {_fmt(motor_angles_rad)} rad: leg {i} only closes with its knee "
                 "bent the other way (not the home assembly branch)"
             )
     c, s = geom.cos_b, geom.sin_b
-    joints = tuple((rho[i] * c[i], rho[i] * s[i], hh[i]) for i in range(3))
+    joints = (
+        (rho[0] * c[0], rho[0] * s[0], hh[0]),
+        (rho[1] * c[1], rho[1] * s[1], hh[1]),
+        (rho[2] * c[2], rho[2] * s[2], hh[2]),
+    )
     pose = _pose_from_joints(geom, joints)
-    return pose, (alpha[0], alpha[1], alpha[2]), iterations
+    return pose, alpha, iterations
 
 
 def _pose_from_joints(
@@ -138,21 +152,26 @@ def _pose_from_joints(
     up, vp, np_ = _frame(P)
     if nw[2] <= 0.0:
         raise AssemblyError("the platform would be upside down (normal points below the base)")
-    R = tuple(
-        tuple(uw[r] * up[k] + vw[r] * vp[k] + nw[r] * np_[k] for k in range(3)) for r in range(3)
-    )
+    # R = [uw vw nw]·[up vp np]ᵀ; only the seven entries used below.
+    r00 = uw[0] * up[0] + vw[0] * vp[0] + nw[0] * np_[0]
+    r01 = uw[0] * up[1] + vw[0] * vp[1] + nw[0] * np_[1]
+    r10 = uw[1] * up[0] + vw[1] * vp[0] + nw[1] * np_[0]
+    r11 = uw[1] * up[1] + vw[1] * vp[1] + nw[1] * np_[1]
+    r20 = uw[2] * up[0] + vw[2] * vp[0] + nw[2] * np_[0]
+    r21 = uw[2] * up[1] + vw[2] * vp[1] + nw[2] * np_[1]
+    r22 = uw[2] * up[2] + vw[2] * vp[2] + nw[2] * np_[2]
     # T from the centroids, which averages the rounding of the three joints.
     cx = (C[0][0] + C[1][0] + C[2][0]) / 3.0
     cy = (C[0][1] + C[1][1] + C[2][1]) / 3.0
     cz = (C[0][2] + C[1][2] + C[2][2]) / 3.0
     px = (P[0][0] + P[1][0] + P[2][0]) / 3.0
     py = (P[0][1] + P[1][1] + P[2][1]) / 3.0
-    x = cx - (R[0][0] * px + R[0][1] * py)
-    y = cy - (R[1][0] * px + R[1][1] * py)
-    z = cz - (R[2][0] * px + R[2][1] * py)
-    s = -R[2][0]
+    x = cx - (r00 * px + r01 * py)
+    y = cy - (r10 * px + r11 * py)
+    z = cz - (r20 * px + r21 * py)
+    s = -r20
     s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-    return x, y, z, math.atan2(R[2][1], R[2][2]), math.asin(s), math.atan2(R[1][0], R[0][0])
+    return x, y, z, math.atan2(r21, r22), math.asin(s), math.atan2(r10, r00)
 
 
 def _frame(
@@ -170,30 +189,33 @@ def _frame(
     return u, v, n
 
 
-def _solve3(a: list[list[float]], b: list[float]) -> tuple[float, float, float] | None:
-    """Cramer's rule for a 3×3 system; None when (numerically) singular."""
-    c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1]
-    c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2]
-    c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0]
-    det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02
-    scale = max(abs(v) for row in a for v in row)
+def _solve3(
+    a00: float,
+    a01: float,
+    a02: float,
+    a10: float,
+    a11: float,
+    a12: float,
+    a20: float,
+    a21: float,
+    a22: float,
+    b0: float,
+    b1: float,
+    b2: float,
+) -> tuple[float, float, float] | None:
+    """Cramer's rule for the 3×3 system A·x = b (row-major a_rc); None when singular."""
+    c00 = a11 * a22 - a12 * a21
+    c01 = a12 * a20 - a10 * a22
+    c02 = a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    scale = max(
+        abs(a00), abs(a01), abs(a02), abs(a10), abs(a11), abs(a12), abs(a20), abs(a21), abs(a22)
+    )
     if not abs(det) > 1e-14 * scale * scale * scale:
         return None
-    x0 = (
-        b[0] * c00
-        + a[0][1] * (a[1][2] * b[2] - b[1] * a[2][2])
-        + a[0][2] * (b[1] * a[2][1] - a[1][1] * b[2])
-    ) / det
-    x1 = (
-        a[0][0] * (b[1] * a[2][2] - a[1][2] * b[2])
-        + b[0] * c01
-        + a[0][2] * (a[1][0] * b[2] - b[1] * a[2][0])
-    ) / det
-    x2 = (
-        a[0][0] * (a[1][1] * b[2] - b[1] * a[2][1])
-        + a[0][1] * (b[1] * a[2][0] - a[1][0] * b[2])
-        + b[0] * c02
-    ) / det
+    x0 = (b0 * c00 + a01 * (a12 * b2 - b1 * a22) + a02 * (b1 * a21 - a11 * b2)) / det
+    x1 = (a00 * (b1 * a22 - a12 * b2) + b0 * c01 + a02 * (a10 * b2 - b1 * a20)) / det
+    x2 = (a00 * (a11 * b2 - b1 * a21) + a01 * (b1 * a20 - a10 * b2) + b0 * c02) / det
     return x0, x1, x2
 
 
