@@ -132,16 +132,15 @@ class KinematicPlant:
         R, p = self._world(base_roll, base_pitch)
         Rp = self._R_prev
         # Body rate from the relative rotation Rpᵀ·R ≈ I + [ω·dt]× (skew part).
-        rel = tuple(
-            tuple(Rp[0][r] * R[0][c] + Rp[1][r] * R[1][c] + Rp[2][r] * R[2][c] for c in range(3))
-            for r in range(3)
-        )
+        # Only its six off-diagonal entries rel_rc = Σ_i Rp[i][r]·R[i][c] are needed.
+        r01 = Rp[0][0] * R[0][1] + Rp[1][0] * R[1][1] + Rp[2][0] * R[2][1]
+        r02 = Rp[0][0] * R[0][2] + Rp[1][0] * R[1][2] + Rp[2][0] * R[2][2]
+        r10 = Rp[0][1] * R[0][0] + Rp[1][1] * R[1][0] + Rp[2][1] * R[2][0]
+        r12 = Rp[0][1] * R[0][2] + Rp[1][1] * R[1][2] + Rp[2][1] * R[2][2]
+        r20 = Rp[0][2] * R[0][0] + Rp[1][2] * R[1][0] + Rp[2][2] * R[2][0]
+        r21 = Rp[0][2] * R[0][1] + Rp[1][2] * R[1][1] + Rp[2][2] * R[2][1]
         k = 0.5 / dt_s
-        self.body_rate = (
-            (rel[2][1] - rel[1][2]) * k,
-            (rel[0][2] - rel[2][0]) * k,
-            (rel[1][0] - rel[0][1]) * k,
-        )
+        self.body_rate = ((r21 - r12) * k, (r02 - r20) * k, (r10 - r01) * k)
         self._steps += 1
         if self._steps >= 2:
             inv = 1.0 / (dt_s * dt_s)
