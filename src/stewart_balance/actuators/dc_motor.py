@@ -21,7 +21,7 @@ Per-tick core: plain Python on ``math``.
 
 import math
 
-from stewart_balance.actuators.shaft import integrate_shaft
+from stewart_balance.actuators.shaft import Shaft
 
 # Largest internal integration step of ``step()``, s.  The current is exact for any
 # step; the shaft's mechanical time constant is ~11 ms, so 1 ms sub-steps keep the
@@ -30,7 +30,7 @@ from stewart_balance.actuators.shaft import integrate_shaft
 _TWO_PI = 2.0 * math.pi
 
 
-class DcMotor:
+class DcMotor(Shaft):
     """One DC gear motor with encoder.  SI units; angles and speeds at the output shaft.
 
     Parameters (floats): ``resistance_ohm`` R (> 0); ``inductance_h`` L (> 0);
@@ -44,9 +44,6 @@ class DcMotor:
     command_is_voltage = True
 
     __slots__ = (
-        "angle_max_rad",
-        "angle_min_rad",
-        "angle_rad",
         "coulomb_nm",
         "current_a",
         "efficiency",
@@ -54,14 +51,10 @@ class DcMotor:
         "encoder_cpr",
         "gear_ratio",
         "inductance_h",
-        "inertia_kgm2",
         "ke_v_s_rad",
         "kt_nm_a",
-        "last_torque_nm",
         "resistance_ohm",
         "rotor_inertia_kgm2",
-        "saturated",
-        "speed_rad_s",
         "supply_v",
         "viscous_nms_rad",
         "_cache_avg",
@@ -73,7 +66,6 @@ class DcMotor:
         "_k_emf",
         "_k_tau",
         "_rad_per_count",
-        "_slope",
         "_viscous_out",
         "_voltage",
     )
@@ -240,8 +232,8 @@ class DcMotor:
         """
         if not dt_s > 0.0:
             return self.angle_rad
-        th, w, tau_mean, sat = integrate_shaft(
-            self, command, dt_s, load_torque_nm, self._viscous_out, self._coulomb_out
+        th, w, tau_mean, sat = self.integrate_shaft(
+            command, dt_s, load_torque_nm, self._viscous_out, self._coulomb_out
         )
         self.angle_rad = th
         self.speed_rad_s = w

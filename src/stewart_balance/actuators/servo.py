@@ -25,14 +25,14 @@ Per-tick core: plain Python on ``math``.
 
 import math
 
-from stewart_balance.actuators.shaft import integrate_shaft
+from stewart_balance.actuators.shaft import Shaft
 
 # Largest internal integration step of ``step()``, s.  The P loop's small-signal natural
 # frequency is ~55 rad/s, so 1 ms keeps ω_n·h < 0.06; docs/motors.md shows the step
 # response figures agree with 0.05 ms steps.
 
 
-class ServoMotor:
+class ServoMotor(Shaft):
     """One hobby servo.  SI units; angles are the servo's output angle, 0 = pulse centre.
 
     Parameters (floats):
@@ -52,25 +52,17 @@ class ServoMotor:
     command_is_voltage = False
 
     __slots__ = (
-        "angle_max_rad",
-        "angle_min_rad",
-        "angle_rad",
         "command_resolution_rad",
         "coulomb_nm",
         "dead_band_rad",
         "frame_period_s",
         "frame_phase_s",
-        "inertia_kgm2",
-        "last_torque_nm",
         "latched_command_rad",
         "no_load_speed_rad_s",
         "proportional_band_rad",
-        "saturated",
-        "speed_rad_s",
         "stall_torque_nm",
         "viscous_nms_rad",
         "_kp",
-        "_slope",
         "_tau0",
         "_inv_w0",
         "_to_frame_s",
@@ -233,8 +225,8 @@ class ServoMotor:
         """
         if not dt_s > 0.0:
             return self.angle_rad
-        th, w, tau_mean, sat = integrate_shaft(
-            self, command, dt_s, load_torque_nm, self.viscous_nms_rad, self.coulomb_nm
+        th, w, tau_mean, sat = self.integrate_shaft(
+            command, dt_s, load_torque_nm, self.viscous_nms_rad, self.coulomb_nm
         )
         self.angle_rad = th
         self.speed_rad_s = w

@@ -8,64 +8,96 @@ import math
 MAX_SUBSTEP_S = 0.001
 
 
-def integrate_shaft(
-    motor: object,
-    command: float,
-    dt_s: float,
-    load_torque_nm: float,
-    viscous_nms_rad: float,
-    coulomb_nm: float,
-) -> tuple[float, float, float, bool]:
-    """Advance ``motor``'s output shaft by ``dt_s`` under its own ``torque_nm``.
+class Shaft:
+    """What both motor models share: the output shaft's state and its integration.
 
-    Integrates J·dω/dt = τ_motor + τ_load − b·ω − τc·sgn ω in sub-steps of at most
-    MAX_SUBSTEP_S, with an exponential Euler speed update (exact for the torque's linear
-    speed dependence, ``motor._slope``), stiction at rest and hard end stops at
-    ``motor.angle_min_rad`` / ``angle_max_rad``.  A non-finite load counts as none.
-    Returns (angle rad, speed rad/s, mean motor torque N·m, any limit active); the caller
-    stores them.  ``dt_s`` must be > 0.
+    A subclass sets ``inertia_kgm2``, ``angle_min_rad``/``angle_max_rad`` and implements
+    ``torque_nm(command, angle_rad, speed_rad_s, dt_s)``, which also sets ``saturated``
+    and ``_slope`` (d torque / d speed over the interval, N·m·s/rad).  One base class
+    rather than duck typing so that the compiled build (setup.py) calls it natively.
     """
-    m = motor
-    load = load_torque_nm if load_torque_nm - load_torque_nm == 0.0 else 0.0
-    n = 1 if dt_s <= MAX_SUBSTEP_S else math.ceil(dt_s / MAX_SUBSTEP_S - 1e-9)
-    h = dt_s / n
-    th: float = m.angle_rad  # type: ignore[attr-defined]
-    w: float = m.speed_rad_s  # type: ignore[attr-defined]
-    inv_j = 1.0 / m.inertia_kgm2  # type: ignore[attr-defined]
-    b = viscous_nms_rad
-    tc = coulomb_nm
-    lo = m.angle_min_rad  # type: ignore[attr-defined]
-    hi = m.angle_max_rad  # type: ignore[attr-defined]
-    torque = m.torque_nm  # type: ignore[attr-defined]
-    tau_sum = 0.0
-    sat = False
-    exp = math.exp
-    for _ in range(n):
-        tau = torque(command, th, w, h)
-        tau_sum += tau
-        sat = sat or m.saturated  # type: ignore[attr-defined]
-        drive = tau + load - b * w
-        if w == 0.0:
-            if -tc <= drive <= tc:
-                continue  # static friction holds
-            net = drive - tc if drive > 0.0 else drive + tc
-        else:
-            net = drive - tc if w > 0.0 else drive + tc
-        # exponential Euler: exact for the torque's linear speed dependence
-        lam = (b - m._slope) * inv_j  # type: ignore[attr-defined]
-        x = lam * h
-        g = (1.0 - exp(-x)) / lam if x > 1e-9 else h
-        w_new = w + net * inv_j * g
-        if (w > 0.0 and w_new < 0.0) or (w < 0.0 and w_new > 0.0):
-            w_new = 0.0  # friction and drive stop it; the next sub-step decides
-        th += 0.5 * (w + w_new) * h
-        if th > hi:
-            th = hi
-            if w_new > 0.0:
-                w_new = 0.0
-        elif th < lo:
-            th = lo
-            if w_new < 0.0:
-                w_new = 0.0
-        w = w_new
-    return th, w, tau_sum / n, sat
+
+    __slots__ = (
+        "angle_max_rad",
+        "angle_min_rad",
+        "angle_rad",
+        "inertia_kgm2",
+        "last_torque_nm",
+        "saturated",
+        "speed_rad_s",
+        "_slope",
+    )
+
+    def __init__(self, inertia_kgm2: float, angle_min_rad: float, angle_max_rad: float) -> None:
+        self.inertia_kgm2 = inertia_kgm2
+        self.angle_min_rad = angle_min_rad
+        self.angle_max_rad = angle_max_rad
+        self.angle_rad = 0.0
+        self.speed_rad_s = 0.0
+        self.last_torque_nm = 0.0
+        self.saturated = False
+        self._slope = 0.0
+
+    def torque_nm(self, command: float, angle_rad: float, speed_rad_s: float, dt_s: float) -> float:
+        """Motor torque at the output shaft (N·m) over the next ``dt_s``; see subclasses."""
+        raise NotImplementedError
+
+    def integrate_shaft(
+        self,
+        command: float,
+        dt_s: float,
+        load_torque_nm: float,
+        viscous_nms_rad: float,
+        coulomb_nm: float,
+    ) -> tuple[float, float, float, bool]:
+        """Advance the output shaft by ``dt_s`` under the motor's own ``torque_nm``.
+
+        Integrates J·dω/dt = τ_motor + τ_load − b·ω − τc·sgn ω in sub-steps of at most
+        MAX_SUBSTEP_S, with an exponential Euler speed update (exact for the torque's linear
+        speed dependence, ``_slope``), stiction at rest and hard end stops at
+        ``angle_min_rad`` / ``angle_max_rad``.  A non-finite load counts as none.
+        Returns (angle rad, speed rad/s, mean motor torque N·m, any limit active); the caller
+        stores them.  ``dt_s`` must be > 0.
+        """
+        load = load_torque_nm if load_torque_nm - load_torque_nm == 0.0 else 0.0
+        n = 1 if dt_s <= MAX_SUBSTEP_S else math.ceil(dt_s / MAX_SUBSTEP_S - 1e-9)
+        h = dt_s / n
+        th = self.angle_rad
+        w = self.speed_rad_s
+        inv_j = 1.0 / self.inertia_kgm2
+        b = viscous_nms_rad
+        tc = coulomb_nm
+        lo = self.angle_min_rad
+        hi = self.angle_max_rad
+        tau_sum = 0.0
+        sat = False
+        exp = math.exp
+        for _ in range(n):
+            tau = self.torque_nm(command, th, w, h)
+            tau_sum += tau
+            sat = sat or self.saturated
+            drive = tau + load - b * w
+            if w == 0.0:
+                if -tc <= drive <= tc:
+                    continue  # static friction holds
+                net = drive - tc if drive > 0.0 else drive + tc
+            else:
+                net = drive - tc if w > 0.0 else drive + tc
+            # exponential Euler: exact for the torque's linear speed dependence
+            lam = (b - self._slope) * inv_j
+            x = lam * h
+            g = (1.0 - exp(-x)) / lam if x > 1e-9 else h
+            w_new = w + net * inv_j * g
+            if (w > 0.0 and w_new < 0.0) or (w < 0.0 and w_new > 0.0):
+                w_new = 0.0  # friction and drive stop it; the next sub-step decides
+            th += 0.5 * (w + w_new) * h
+            if th > hi:
+                th = hi
+                if w_new > 0.0:
+                    w_new = 0.0
+            elif th < lo:
+                th = lo
+                if w_new < 0.0:
+                    w_new = 0.0
+            w = w_new
+        return th, w, tau_sum / n, sat
