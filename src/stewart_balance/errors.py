@@ -63,3 +63,13 @@ class AssemblyError(_ValueError):
 
 class InputDataError(_ValueError):
     """A malformed input file; the message names the file, line and column."""
+
+
+try:
+
+    class PhysicsDivergedError(StewartError, ArithmeticError):
+        """The MuJoCo plant reported an unstable or non-finite state (it would silently
+        reset it); sim/mujoco_plant.py raises it instead."""
+
+except TypeError:  # MicroPython: one built-in exception base per class (see _ValueError)
+    PhysicsDivergedError = StewartError  # type: ignore[misc, assignment]

@@ -26,16 +26,12 @@ import math
 import mujoco  # type: ignore[import-untyped]
 
 from stewart_balance.config.plant import PlantConfig
-from stewart_balance.errors import StewartError
+from stewart_balance.errors import PhysicsDivergedError
 from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.sim.mjcf import BASE_ARMATURE_KGM2, mjcf_xml, motor_joint_of
 from stewart_balance.sim.plant import GRAVITY_M_S2
 
 Matrix = tuple[tuple[float, ...], ...]
-
-
-class PhysicsDivergedError(StewartError, ArithmeticError):
-    """MuJoCo reported an unstable or non-finite state (it would silently reset it)."""
 
 
 class Payload:
