@@ -4,9 +4,14 @@
 Each command creates ``.venv`` next to this file on first use (or when
 ``pyproject.toml`` changed), installs the package with its development extras
 into it, and then runs.  Only Python >= 3.11 with ``venv`` and ``pip`` is needed.
+
+``python3 tasks.py bench`` also builds ``.venv-compiled`` (the same source with the
+per-tick core compiled by mypyc, see setup.py; needs a C compiler) and runs the
+benchmarks in both environments, one after the other, with the ratios.
 """
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -23,7 +28,8 @@ EXTRAS = "dev,bench"
 
 
 def _run(*args: str | Path) -> int:
-    print("+", " ".join(str(a) for a in args), flush=True)
+    # Progress on stderr, so that a command's own stdout (bench --json) stays clean.
+    print("+", " ".join(str(a) for a in args), file=sys.stderr, flush=True)
     return subprocess.call([str(a) for a in args], cwd=ROOT)
 
 
@@ -43,6 +49,127 @@ def ensure_env() -> None:
     if _run(py, "-m", "pip", "install", "--quiet", "-e", f"{ROOT}[{EXTRAS}]") != 0:
         sys.exit("installing the project into .venv failed")
     STAMP.write_text(digest + "\n")
+
+
+# The figures whose speed-up the side-by-side table shows (the rest: see either JSON).
+SPEEDUP_KEYS = (
+    "control_step_us_median",
+    "control_step_us_p99",
+    "ik_us",
+    "fk_us",
+    "fk_warm_us",
+    "kalman_us",
+    "gravity_us",
+    "drift_test_s",
+    "sim_rtf_kinematic",
+    "sim_rtf_mujoco",
+)
+COMPILED_VENV = ROOT / ".venv-compiled"
+COMPILED_BIN = COMPILED_VENV / ("Scripts" if os.name == "nt" else "bin")
+COMPILED_STAMP = COMPILED_VENV / ".installed-source.sha256"
+
+
+def _source_digest() -> str:
+    """Everything a non-editable install copies: a change anywhere means a rebuild."""
+    h = hashlib.sha256()
+    files = [ROOT / "pyproject.toml", ROOT / "setup.py", *sorted((ROOT / "src").rglob("*.py"))]
+    for f in files:
+        h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
+def ensure_compiled_env() -> None:
+    """``.venv-compiled``: the package installed (not editable) with setup.py's modules
+    compiled by mypyc.  Rebuilt when any source file changed (about a minute)."""
+    digest = _source_digest()
+    if COMPILED_STAMP.exists() and COMPILED_STAMP.read_text().strip() == digest:
+        return
+    if not (COMPILED_BIN / "python").exists():
+        print(f"creating {COMPILED_VENV}", file=sys.stderr, flush=True)
+        venv.EnvBuilder(with_pip=True).create(COMPILED_VENV)
+    py = COMPILED_BIN / "python"
+    steps: list[tuple[str, list[str | Path]]] = [
+        ("pip upgrade", [py, "-m", "pip", "install", "--quiet", "--upgrade", "pip"]),
+        # mypyc comes with mypy; the build runs in this environment (no isolation).
+        (
+            "build tools",
+            [py, "-m", "pip", "install", "--quiet", "mypy>=1.10", "setuptools>=68", "wheel"],
+        ),
+        # The dependencies first (the same extras as .venv, numba included): mypy
+        # type-checks the modules against numpy & co.
+        ("dependencies", [py, "-m", "pip", "install", "--quiet", f"{ROOT}[{EXTRAS}]"]),
+    ]
+    for name, cmd in steps:
+        if _run(*cmd) != 0:
+            sys.exit(f"building {COMPILED_VENV} failed at: {name}")
+    print("compiling the per-tick core with mypyc (about a minute)", file=sys.stderr, flush=True)
+    compile_cmd: list[str | Path] = [
+        py,
+        "-m",
+        "pip",
+        "install",
+        "--quiet",
+        "--no-build-isolation",
+        "--no-deps",
+        "--force-reinstall",
+        str(ROOT),
+    ]
+    env = dict(os.environ, STEWART_BALANCE_COMPILE="1")
+    print(
+        "+ STEWART_BALANCE_COMPILE=1",
+        " ".join(str(a) for a in compile_cmd),
+        file=sys.stderr,
+        flush=True,
+    )
+    if subprocess.call([str(a) for a in compile_cmd], cwd=ROOT, env=env) != 0:
+        sys.exit("compiling the core failed (is a C compiler installed?)")
+    COMPILED_STAMP.write_text(digest + "\n")
+
+
+def _bench_json(bin_dir: Path, extra: list[str], compiled: bool) -> dict[str, object]:
+    cmd = [str(bin_dir / "stewart-balance"), "bench", "--json", *extra]
+    env = dict(os.environ)
+    if compiled:
+        env.pop("PYTHONPATH", None)  # a source tree on the path would shadow the build
+    print("+", " ".join(cmd), file=sys.stderr, flush=True)
+    out = subprocess.run(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True, check=False)
+    if out.returncode != 0:
+        sys.exit(f"the benchmark failed in {bin_dir.parent.name}")
+    figures: dict[str, object] = json.loads(out.stdout)
+    if figures.get("core_compiled") is not compiled:
+        sys.exit(f"{bin_dir.parent.name} ran the {'pure' if compiled else 'compiled'} core")
+    return figures
+
+
+def bench(extra: list[str]) -> int:
+    """The benchmarks in pure CPython (.venv) and with the compiled core (.venv-compiled),
+    one run after the other on the same machine, side by side with their ratios."""
+    as_json = "--json" in extra
+    args = [a for a in extra if a != "--json"]
+    ensure_compiled_env()
+    runs = {
+        "python": _bench_json(BIN, args, compiled=False),
+        "compiled": _bench_json(COMPILED_BIN, args, compiled=True),
+    }
+    speedups = {}
+    for key, value in runs["python"].items():
+        other = runs["compiled"].get(key)
+        if key in SPEEDUP_KEYS and isinstance(value, float) and isinstance(other, float):
+            # times: python / compiled; real-time factors: compiled / python
+            speedups[key] = other / value if key.startswith("sim_rtf") else value / other
+    if as_json:
+        print(json.dumps({**runs, "compiled_speedup": speedups}, indent=2))
+        return 0
+    print(f"\n{'figure':32s} {'CPython':>10s} {'compiled':>10s} {'speed-up':>9s}")
+    for key, factor in speedups.items():
+        a, b = runs["python"][key], runs["compiled"][key]
+        print(f"{key:32s} {a:10.4g} {b:10.4g} {factor:8.2f}x")
+    for variant in ("dc", "dc_kalman", "paper_kalman_dc"):
+        rows = [r.get("control_step", {}).get(variant, {}) for r in runs.values()]
+        if all("median_us" in r for r in rows):
+            a, b = rows[0]["median_us"], rows[1]["median_us"]
+            print(f"{'control step ' + variant + ' median':32s} {a:10.4g} {b:10.4g} {a / b:8.2f}x")
+    return 0
 
 
 def simulate(extra: list[str]) -> int:
@@ -86,7 +213,7 @@ def test(extra: list[str]) -> int:
     return 0
 
 
-COMMANDS = {"simulate": simulate, "test": test, "demo": demo}
+COMMANDS = {"simulate": simulate, "test": test, "demo": demo, "bench": bench}
 
 
 def main() -> int:

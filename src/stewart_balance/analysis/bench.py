@@ -371,6 +371,14 @@ def bench_filters(
     return ours, {"filters": peers, "skipped": skipped}
 
 
+def core_compiled() -> bool:
+    """Whether this install runs the per-tick core as mypyc-compiled extension modules
+    (setup.py; ``python3 tasks.py bench`` measures both builds side by side)."""
+    from stewart_balance.control import loop
+
+    return not str(loop.__file__).endswith(".py")
+
+
 def run_benchmarks(
     quick: bool = False, long: bool = False, cfg: Config | None = None
 ) -> dict[str, Any]:
@@ -428,6 +436,7 @@ def run_benchmarks(
         "of that run; batch figures: medians of 1 (quick) or 3 runs; one process, one thread"
     )
     figures["python"] = sys.version.split()[0]
+    figures["core_compiled"] = core_compiled()
     figures["implementation"] = platform.python_implementation()
     figures["machine"] = platform.machine()
     figures["processor"] = platform.processor() or platform.machine()
