@@ -160,15 +160,15 @@ def bench(extra: list[str]) -> int:
     if as_json:
         print(json.dumps({**runs, "compiled_speedup": speedups}, indent=2))
         return 0
-    print(f"\n{'figure':32s} {'CPython':>10s} {'compiled':>10s} {'speed-up':>9s}")
+    print(f"\n{'figure':38s} {'CPython':>10s} {'compiled':>10s} {'speed-up':>9s}")
     for key, factor in speedups.items():
         a, b = runs["python"][key], runs["compiled"][key]
-        print(f"{key:32s} {a:10.4g} {b:10.4g} {factor:8.2f}x")
+        print(f"{key:38s} {a:10.4g} {b:10.4g} {factor:8.2f}x")
     for variant in ("dc", "dc_kalman", "paper_kalman_dc"):
         rows = [r.get("control_step", {}).get(variant, {}) for r in runs.values()]
         if all("median_us" in r for r in rows):
             a, b = rows[0]["median_us"], rows[1]["median_us"]
-            print(f"{'control step ' + variant + ' median':32s} {a:10.4g} {b:10.4g} {a / b:8.2f}x")
+            print(f"{'control step ' + variant + ' median':38s} {a:10.4g} {b:10.4g} {a / b:8.2f}x")
     return 0
 
 
