@@ -193,11 +193,14 @@ def ensure_micropython() -> None:
         sys.exit("installing the MicroPython WebAssembly port failed")
 
 
+LINTED = ["src", "tests", "scripts", "tasks.py", "setup.py"]
+
+
 def test(extra: list[str]) -> int:
     ensure_micropython()
     steps: list[tuple[str, list[str | Path]]] = [
-        ("ruff lint", [BIN / "ruff", "check", "src", "tests", "scripts", "tasks.py"]),
-        ("ruff format", [BIN / "ruff", "format", "--check", "src", "tests", "scripts", "tasks.py"]),
+        ("ruff lint", [BIN / "ruff", "check", *LINTED]),
+        ("ruff format", [BIN / "ruff", "format", "--check", *LINTED]),
         ("mypy --strict", [BIN / "mypy"]),
         ("pytest", [BIN / "python", "-m", "pytest", *extra]),
     ]
