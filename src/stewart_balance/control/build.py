@@ -7,6 +7,7 @@ so the two run the very same controller with the very same settings.
 import math
 
 from stewart_balance.config import Config
+from stewart_balance.config.base_imu import feed_forward_prediction
 from stewart_balance.config.filter import CalibrationConfig
 from stewart_balance.control.loop import LEVELLING_EXACT, LEVELLING_PAPER, ControlStep
 from stewart_balance.control.pid import ANTI_WINDUP_BACK_CALCULATION, ANTI_WINDUP_CLAMP, Pid
@@ -48,7 +49,9 @@ def control_step_from_config(
     c = cfg.controller
     est = make_estimator(estimator or c.estimator, cfg.filter, cfg.calibration)
     base_est = None
-    if cfg.base_imu.enabled:
+    bi = cfg.base_imu
+    if bi.enabled:
+        bi.check_sample_rate(cfg.sensor.sample_rate_hz)
         base_est = make_estimator(
             cfg.base_imu.estimator, cfg.filter, base_calibration or CalibrationConfig()
         )
@@ -58,6 +61,13 @@ def control_step_from_config(
     pids = motor_pids(cfg, voltage_limit_v) if voltage_limit_v is not None else None
     delay_s, tau_s, rate_max, dead_band = c.response_model(dc)
     latency_s, accel_s2 = c.prediction(dc)
+    # The feed-forward paths invert the motors' identified response; the base IMU's
+    # readings are late by its DLPF's group delay, the oracle's not at all.
+    ff_delay_s, ff_lag_s = bi.response(dc)
+    ff_latency_s, ff_accel_s2 = feed_forward_prediction(ff_delay_s, ff_lag_s, bi.sensing_delay_s())
+    oracle_latency_s, oracle_accel_s2 = feed_forward_prediction(ff_delay_s, ff_lag_s, 0.0)
+    if not c.latency_compensation:
+        ff_latency_s = ff_accel_s2 = oracle_latency_s = oracle_accel_s2 = 0.0
     return ControlStep(
         cfg.geometry.to_geometry(),
         est,
@@ -79,6 +89,11 @@ def control_step_from_config(
         base_mount=mount,
         remove_common_acceleration=cfg.base_imu.remove_common_acceleration,
         base_blend_tau_s=cfg.base_imu.blend_tau_s,
+        ff_latency_s=ff_latency_s,
+        ff_accel_s2=ff_accel_s2,
+        oracle_latency_s=oracle_latency_s,
+        oracle_accel_s2=oracle_accel_s2,
+        base_acc_tau_s=bi.acc_tau_s,
         # A reading within 2 LSB of full scale is clipped: no measurement.
         acc_full_scale_m_s2=cfg.sensor.accel_range_g * 9.80665 * (1.0 - 2.0 / 32768.0),
         gyro_full_scale_rad_s=math.radians(cfg.sensor.gyro_range_dps) * (1.0 - 2.0 / 32768.0),

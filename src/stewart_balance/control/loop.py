@@ -105,6 +105,11 @@ class ControlStep:
         "base_est_roll",
         "base_est_pitch",
         "base_blend_tau_s",
+        "ff_latency_s",
+        "ff_accel_s2",
+        "oracle_latency_s",
+        "oracle_accel_s2",
+        "base_acc_tau_s",
         "_blend_roll",
         "_blend_pitch",
         "acc_full_scale",
@@ -138,6 +143,11 @@ class ControlStep:
         base_mount: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
         remove_common_acceleration: bool = True,
         base_blend_tau_s: float = 0.0,
+        ff_latency_s: float | None = None,
+        ff_accel_s2: float | None = None,
+        oracle_latency_s: float | None = None,
+        oracle_accel_s2: float | None = None,
+        base_acc_tau_s: float | None = None,
         acc_full_scale_m_s2: float = PLAUSIBLE_ACC_M_S2,
         gyro_full_scale_rad_s: float = PLAUSIBLE_GYRO_RAD_S,
         stuck_ticks: int = 50,
@@ -167,6 +177,13 @@ class ControlStep:
         self.base_mount = base_mount
         self.remove_common_acceleration = remove_common_acceleration
         self.base_blend_tau_s = base_blend_tau_s
+        # The feed-forward paths (base IMU, oracle) predict with their own horizon; by
+        # default the single-IMU step's.
+        self.ff_latency_s = latency_s if ff_latency_s is None else ff_latency_s
+        self.ff_accel_s2 = prediction_accel_s2 if ff_accel_s2 is None else ff_accel_s2
+        self.oracle_latency_s = latency_s if oracle_latency_s is None else oracle_latency_s
+        self.oracle_accel_s2 = prediction_accel_s2 if oracle_accel_s2 is None else oracle_accel_s2
+        self.base_acc_tau_s = base_rate_tau_s if base_acc_tau_s is None else base_acc_tau_s
         self.acc_full_scale = acc_full_scale_m_s2
         self.gyro_full_scale = gyro_full_scale_rad_s
         self.stuck_ticks = stuck_ticks
@@ -316,13 +333,15 @@ class ControlStep:
         self.base_roll = base_roll
         self.base_pitch = base_pitch
         self._started = True
+        T = self.oracle_latency_s
+        K = self.oracle_accel_s2
         return self._act(
-            base_roll,
-            base_pitch,
-            base_roll_rate,
-            base_pitch_rate,
-            base_roll_acc,
-            base_pitch_acc,
+            base_roll + base_roll_rate * T + base_roll_acc * K,
+            base_pitch + base_pitch_rate * T + base_pitch_acc * K,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             platform_roll,
             platform_pitch,
             motor_angles_rad,
@@ -407,7 +426,7 @@ class ControlStep:
         rr = wbx + tp * (sr * wby + cr * wbz)
         pr = cr * wby - sr * wbz
         if self._started:
-            a = dt_s / (self.base_rate_tau_s + dt_s)
+            a = dt_s / (self.base_acc_tau_s + dt_s)
             self.base_roll_acc += a * ((rr - self.base_roll_rate) / dt_s - self.base_roll_acc)
             self.base_pitch_acc += a * ((pr - self.base_pitch_rate) / dt_s - self.base_pitch_acc)
         if self.base_blend_tau_s > 0.0:
@@ -434,13 +453,15 @@ class ControlStep:
         self.base_roll = b_roll
         self.base_pitch = b_pitch
         self._started = True
+        T = self.ff_latency_s
+        K = self.ff_accel_s2
         return self._act(
-            b_roll,
-            b_pitch,
-            rr,
-            pr,
-            self.base_roll_acc,
-            self.base_pitch_acc,
+            b_roll + rr * T + self.base_roll_acc * K,
+            b_pitch + pr * T + self.base_pitch_acc * K,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             roll,
             pitch,
             motor_angles_rad,
