@@ -111,15 +111,28 @@ def test_base_imu_levels_vehicle_better_than_the_platform_imu_alone(
     assert not np.any(log["flags"][running].astype(int) & BASE_IMU_FALLBACK)
 
 
-def test_dry_run_agrees_with_the_simulator_with_two_imus(
-    vehicle_runs: dict[str, tuple[dict[str, object], dict[str, np.ndarray]]],
-) -> None:
+def test_dry_run_agrees_with_the_simulator_with_two_imus(tmp_path: Path) -> None:
     """The simulator runs the same step on the same seeded base; the dry run adds register
-    quantisation, 12-bit PWM steps and I2C timing, so the figures agree to about 20 %."""
+    quantisation, 12-bit PWM steps and I2C timing, so the figures agree to about 20 %.
+
+    Both with noise-free sensors (their seeded offsets, scale and cross-axis errors kept):
+    with noise, each gravity filter starts from one noisy accelerometer sample (about 0.2°
+    at DLPF_CFG 3, decaying with its 3 s time constant), and the two runs draw different
+    noise, so on one seed their figures differ by a factor 0.7-1.7 (seeds 1-5 measured);
+    without it they agree to 6-8 % (seeds 3, 4)."""
     cfg = config(True)
+    quiet = dataclasses.replace(
+        cfg.sensor,
+        accel_noise_density_ug_rthz=0.0,
+        gyro_noise_density_dps_rthz=0.0,
+        gyro_bias_random_walk_dps_rts=0.0,
+        vibration_enabled=False,
+    )
+    cfg = dataclasses.replace(cfg, sensor=quiet)
     res = simulate(cfg, "vehicle", VEHICLE_S, SEED)
     sim = float(res.metrics(cfg.scenario.metrics_start_s, None)["platform_tilt_rms_deg"])  # type: ignore[arg-type]
-    dry_rms = float(vehicle_runs["base"][0]["platform_tilt_rms_deg"])  # type: ignore[arg-type]
+    summary, _, _ = dry(tmp_path, cfg, "vehicle", VEHICLE_S)
+    dry_rms = float(summary["platform_tilt_rms_deg"])  # type: ignore[arg-type]
     assert abs(dry_rms - sim) < 0.2 * sim  # deg
 
 

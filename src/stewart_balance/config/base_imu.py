@@ -7,7 +7,6 @@ Absent by default, so the paper's single-IMU system stays the default; ``simulat
 import dataclasses
 
 from stewart_balance.config.fields import setting
-from stewart_balance.errors import ConfigError
 from stewart_balance.sensors import mpu6050_spec as spec
 
 
@@ -51,20 +50,35 @@ class BaseImuConfig:
         "Subtract the base's linear acceleration (measured by the base IMU) from the platform "
         "accelerometer before the platform estimator sees it.",
     )
-    dlpf_cfg: int = setting(
-        3,
-        "DLPF_CFG of the base IMU (register 0x1A), its own: a wider bandwidth is less delay "
-        "in the feed-forward and more noise (docs/base_imu.md); the sample rate is "
-        "[sensor] sample_rate_hz.",
-        low=0,
-        high=6,
-    )
     acc_tau_s: float = setting(
         0.0,
         "Time constant of the filter on the base's angular acceleration (the difference of "
         "its gyro rates), s; 0 = the plain difference (the DLPF already limits its band).",
         low=0.0,
         high=1.0,
+    )
+    jerk_tau_s: float = setting(
+        0.005,
+        "Time constant of the filter on the base's angular jerk (the difference of its "
+        "accelerations), the third-order term of the prediction, s.",
+        low=0.0,
+        high=1.0,
+    )
+    adapt_tau_s: float = setting(
+        5.0,
+        "Time constant of the adaptive feed-forward gain (normalised LMS: the platform's "
+        "remaining tilt must not correlate with the base's), s; it learns the base IMU's "
+        "scale and cross-axis errors and the mechanism's gain; 0 = off.",
+        low=0.0,
+        high=1000.0,
+    )
+    adapt_min_deg: float = setting(
+        0.5,
+        "Base tilt RMS below which the adaptation slows down in proportion (a still base "
+        "teaches nothing), degrees.",
+        low=0.0,
+        low_open=True,
+        high=10.0,
     )
     servo_delay_s: float = setting(
         0.0279,
@@ -92,36 +106,48 @@ class BaseImuConfig:
         high=1.0,
     )
 
-    def check_sample_rate(self, sample_rate_hz: float, prefix: str = "base_imu") -> None:
-        """ConfigError unless the base IMU's DLPF setting can run at ``sample_rate_hz``."""
-        try:
-            spec.smplrt_div_for(self.dlpf_cfg, sample_rate_hz)
-        except ValueError:
-            base = spec.gyro_output_rate_hz(self.dlpf_cfg)
-            raise ConfigError(
-                f"{prefix}.dlpf_cfg",
-                self.dlpf_cfg,
-                f"at [sensor] sample_rate_hz = {sample_rate_hz:g} Hz: with this DLPF_CFG the "
-                f"rate must be {base:g} Hz / n for an integer n = 1..256",
-            ) from None
-
     def response(self, dc: bool) -> tuple[float, float]:
         """(delay s, lag s) of the motors' response the feed-forward inverts."""
         if dc:
             return self.dc_delay_s, self.dc_lag_s
         return self.servo_delay_s, self.servo_lag_s
 
-    def sensing_delay_s(self) -> float:
-        """Group delay of the base IMU's gyro through its DLPF, s (datasheet [RM 4.3])."""
-        return spec.DLPF_TABLE[self.dlpf_cfg][3] * 1e-3
+    def sensing_delays_s(self, dlpf_cfg: int, sample_rate_hz: float) -> tuple[float, float, float]:
+        """(tilt, rate, acceleration) delays of the base estimate, s, for the base IMU at
+        ``dlpf_cfg`` (it runs the [sensor] settings, as the platform IMU does).
+
+        The rate is the gyro's, late by its DLPF's group delay (datasheet [RM 4.3]).  The
+        tilt estimator integrates each gyro sample over the tick that follows it, which
+        puts its tilt half a sample ahead of the rate it integrates (measured: 3.6 ms
+        against 4.8 ms at DLPF_CFG 3 and 500 Hz, docs/base_imu.md); the acceleration, a
+        backward difference of the rates, lags them by half a sample and its filter.
+        """
+        half = 0.5 / sample_rate_hz
+        rate = spec.DLPF_TABLE[dlpf_cfg][3] * 1e-3
+        return max(0.0, rate - half), rate, rate + half + self.acc_tau_s
 
 
-def feed_forward_prediction(delay_s: float, lag_s: float, sensing_s: float) -> tuple[float, float]:
-    """(T s, K s²) of the prediction b + T·ḃ + K·b̈ for a response e^(−sD)/(1 + τs).
+def feed_forward_prediction(
+    delay_s: float,
+    lag_s: float,
+    tilt_delay_s: float = 0.0,
+    rate_delay_s: float = 0.0,
+    acc_delay_s: float = 0.0,
+) -> tuple[float, float, float]:
+    """(T s, K s², J s³) of the prediction b + T·ḃ + K·b̈ + J·b⃛ for e^(−sD)/(1 + τs).
 
-    Commanding −b(t + T) through the delay D and lag τ after a measurement delayed by S
-    leaves an error that vanishes to second order in s when 1 + Ts + Ks² matches
-    (1 + τs)·e^(s(D + S)) to second order: T = D + S + τ, K = (D + S)·τ + (D + S)²/2.
+    The wanted command is −b(t) shaped by (1 + τs)·e^(sD) = 1 + As + Bs² + Cs³ + O(s⁴)
+    with A = D + τ, B = D·τ + D²/2, C = D³/6 + τ·D²/2.  The tilt reaches us late by S_b,
+    the rate by S_r, the acceleration by S_a (x(t − S) = x·(1 − Ss + S²s²/2 − S³s³/6 …));
+    matching the powers of s up to the third gives
+    T = A + S_b, K = B + T·S_r − S_b²/2, J = C + S_b³/6 − T·S_r²/2 + K·S_a.
+    For S_b = S_r = S the first two are T = D' + τ, K = D'·τ + D'²/2 with D' = D + S.
+    ``delay_s`` D, ``lag_s`` τ, the three delays in s.
     """
-    d = delay_s + sensing_s
-    return d + lag_s, d * lag_s + 0.5 * d * d
+    d, tau = delay_s, lag_s
+    sb, sr = tilt_delay_s, rate_delay_s
+    t = d + tau + sb
+    k = d * tau + 0.5 * d * d + t * sr - 0.5 * sb * sb
+    c = d * d * d / 6.0 + 0.5 * tau * d * d
+    j = c + sb * sb * sb / 6.0 - 0.5 * t * sr * sr + k * acc_delay_s
+    return t, k, j

@@ -51,7 +51,6 @@ def control_step_from_config(
     base_est = None
     bi = cfg.base_imu
     if bi.enabled:
-        bi.check_sample_rate(cfg.sensor.sample_rate_hz)
         base_est = make_estimator(
             cfg.base_imu.estimator, cfg.filter, base_calibration or CalibrationConfig()
         )
@@ -64,10 +63,15 @@ def control_step_from_config(
     # The feed-forward paths invert the motors' identified response; the base IMU's
     # readings are late by its DLPF's group delay, the oracle's not at all.
     ff_delay_s, ff_lag_s = bi.response(dc)
-    ff_latency_s, ff_accel_s2 = feed_forward_prediction(ff_delay_s, ff_lag_s, bi.sensing_delay_s())
-    oracle_latency_s, oracle_accel_s2 = feed_forward_prediction(ff_delay_s, ff_lag_s, 0.0)
+    ff_latency_s, ff_accel_s2, ff_jerk_s3 = feed_forward_prediction(
+        ff_delay_s, ff_lag_s, *bi.sensing_delays_s(cfg.sensor.dlpf_cfg, cfg.sensor.sample_rate_hz)
+    )
+    oracle_latency_s, oracle_accel_s2, oracle_jerk_s3 = feed_forward_prediction(
+        ff_delay_s, ff_lag_s
+    )
     if not c.latency_compensation:
-        ff_latency_s = ff_accel_s2 = oracle_latency_s = oracle_accel_s2 = 0.0
+        ff_latency_s = ff_accel_s2 = ff_jerk_s3 = 0.0
+        oracle_latency_s = oracle_accel_s2 = oracle_jerk_s3 = 0.0
     return ControlStep(
         cfg.geometry.to_geometry(),
         est,
@@ -94,6 +98,11 @@ def control_step_from_config(
         oracle_latency_s=oracle_latency_s,
         oracle_accel_s2=oracle_accel_s2,
         base_acc_tau_s=bi.acc_tau_s,
+        ff_jerk_s3=ff_jerk_s3,
+        oracle_jerk_s3=oracle_jerk_s3,
+        base_jerk_tau_s=bi.jerk_tau_s,
+        ff_adapt_tau_s=bi.adapt_tau_s,
+        ff_adapt_min_rad=math.radians(bi.adapt_min_deg),
         # A reading within 2 LSB of full scale is clipped: no measurement.
         acc_full_scale_m_s2=cfg.sensor.accel_range_g * 9.80665 * (1.0 - 2.0 / 32768.0),
         gyro_full_scale_rad_s=math.radians(cfg.sensor.gyro_range_dps) * (1.0 - 2.0 / 32768.0),

@@ -32,6 +32,14 @@ _SAT_BISECTIONS = 12
 PLAUSIBLE_ACC_M_S2 = 400.0
 PLAUSIBLE_GYRO_RAD_S = 70.0
 GRAVITY_M_S2 = 9.80665
+# The adaptive feed-forward gain (ControlStep._adapt_feed_forward): its signals are
+# high-passed with this time constant (s; the vehicle's tilt band starts at 0.3 Hz) and its
+# correction stays within this much of identity (five times the MPU-6050's ±3 % scale
+# tolerance).
+ADAPT_HIGH_PASS_S = 2.0
+ADAPT_GAIN_LIMIT = 0.15
+# Time constant of the base IMU's own gravity magnitude (remove_common_acceleration), s.
+BASE_GRAVITY_TAU_S = 10.0
 
 
 def _plausible(ax: float, ay: float, az: float, gx: float, gy: float, gz: float) -> bool:
@@ -110,6 +118,16 @@ class ControlStep:
         "oracle_latency_s",
         "oracle_accel_s2",
         "base_acc_tau_s",
+        "ff_jerk_s3",
+        "oracle_jerk_s3",
+        "base_jerk_tau_s",
+        "base_roll_jerk",
+        "base_pitch_jerk",
+        "ff_adapt_tau_s",
+        "ff_adapt_min_rad",
+        "ff_gain",
+        "_ff_state",
+        "_base_g",
         "_blend_roll",
         "_blend_pitch",
         "acc_full_scale",
@@ -148,6 +166,11 @@ class ControlStep:
         oracle_latency_s: float | None = None,
         oracle_accel_s2: float | None = None,
         base_acc_tau_s: float | None = None,
+        ff_jerk_s3: float = 0.0,
+        oracle_jerk_s3: float = 0.0,
+        base_jerk_tau_s: float = 0.01,
+        ff_adapt_tau_s: float = 0.0,
+        ff_adapt_min_rad: float = 0.0087,
         acc_full_scale_m_s2: float = PLAUSIBLE_ACC_M_S2,
         gyro_full_scale_rad_s: float = PLAUSIBLE_GYRO_RAD_S,
         stuck_ticks: int = 50,
@@ -184,6 +207,19 @@ class ControlStep:
         self.oracle_latency_s = latency_s if oracle_latency_s is None else oracle_latency_s
         self.oracle_accel_s2 = prediction_accel_s2 if oracle_accel_s2 is None else oracle_accel_s2
         self.base_acc_tau_s = base_rate_tau_s if base_acc_tau_s is None else base_acc_tau_s
+        self.ff_jerk_s3 = ff_jerk_s3
+        self.oracle_jerk_s3 = oracle_jerk_s3
+        self.base_jerk_tau_s = base_jerk_tau_s
+        self.base_roll_jerk = 0.0
+        self.base_pitch_jerk = 0.0
+        self.ff_adapt_tau_s = ff_adapt_tau_s
+        self.ff_adapt_min_rad = ff_adapt_min_rad
+        # Learned gain of the feed-forward (row-major 2×2, on roll and pitch): a property
+        # of the base IMU and the mechanism, so it survives reset().
+        self.ff_gain = [1.0, 0.0, 0.0, 1.0]
+        # high-pass states of b_roll, b_pitch, roll, pitch; running power of the base
+        self._ff_state = [0.0, 0.0, 0.0, 0.0, 0.0]
+        self._base_g = 0.0
         self.acc_full_scale = acc_full_scale_m_s2
         self.gyro_full_scale = gyro_full_scale_rad_s
         self.stuck_ticks = stuck_ticks
@@ -326,6 +362,12 @@ class ControlStep:
         self.est_roll = platform_roll
         self.est_pitch = platform_pitch
         self._advance_mechanism_model(dt_s)
+        J = self.oracle_jerk_s3
+        if self._started:
+            self.base_roll_jerk = (base_roll_acc - self.base_roll_acc) / dt_s
+            self.base_pitch_jerk = (base_pitch_acc - self.base_pitch_acc) / dt_s
+        else:
+            self.base_roll_jerk = self.base_pitch_jerk = 0.0
         self.base_roll_rate = base_roll_rate
         self.base_pitch_rate = base_pitch_rate
         self.base_roll_acc = base_roll_acc
@@ -336,8 +378,8 @@ class ControlStep:
         T = self.oracle_latency_s
         K = self.oracle_accel_s2
         return self._act(
-            base_roll + base_roll_rate * T + base_roll_acc * K,
-            base_pitch + base_pitch_rate * T + base_pitch_acc * K,
+            base_roll + base_roll_rate * T + base_roll_acc * K + self.base_roll_jerk * J,
+            base_pitch + base_pitch_rate * T + base_pitch_acc * K + self.base_pitch_jerk * J,
             0.0,
             0.0,
             0.0,
@@ -405,6 +447,14 @@ class ControlStep:
             # (which hold its zero-g offsets and mounting) were taken off.
             raw_roll = b_roll + getattr(be, "init_roll_rad", 0.0)
             raw_pitch = b_pitch + getattr(be, "init_pitch_rad", 0.0)
+            # Gravity's magnitude as the base IMU reads it (its z scale error is up to 3 %,
+            # 0.3 m/s²): the long-run mean of |f_B|, in which the zero-mean acceleration of
+            # the vehicle averages out.
+            norm = math.sqrt(fbx * fbx + fby * fby + fbz * fbz)
+            if self._base_g <= 0.0:
+                self._base_g = norm
+            else:
+                self._base_g += dt_s / BASE_GRAVITY_TAU_S * (norm - self._base_g)
             ax, ay, az = self._remove_base_acceleration(
                 ax, ay, az, fbx, fby, fbz, raw_roll, raw_pitch
             )
@@ -427,8 +477,17 @@ class ControlStep:
         pr = cr * wby - sr * wbz
         if self._started:
             a = dt_s / (self.base_acc_tau_s + dt_s)
-            self.base_roll_acc += a * ((rr - self.base_roll_rate) / dt_s - self.base_roll_acc)
-            self.base_pitch_acc += a * ((pr - self.base_pitch_rate) / dt_s - self.base_pitch_acc)
+            ar = self.base_roll_acc + a * ((rr - self.base_roll_rate) / dt_s - self.base_roll_acc)
+            ap = self.base_pitch_acc + a * (
+                (pr - self.base_pitch_rate) / dt_s - self.base_pitch_acc
+            )
+            j = dt_s / (self.base_jerk_tau_s + dt_s)
+            self.base_roll_jerk += j * ((ar - self.base_roll_acc) / dt_s - self.base_roll_jerk)
+            self.base_pitch_jerk += j * ((ap - self.base_pitch_acc) / dt_s - self.base_pitch_jerk)
+            self.base_roll_acc = ar
+            self.base_pitch_acc = ap
+        else:
+            self.base_roll_jerk = self.base_pitch_jerk = 0.0
         if self.base_blend_tau_s > 0.0:
             # Complementary filter of the two views of the base: the base gyro integrated at
             # high frequency (no accelerometer, so the vehicle's acceleration cannot enter),
@@ -455,9 +514,15 @@ class ControlStep:
         self._started = True
         T = self.ff_latency_s
         K = self.ff_accel_s2
+        J = self.ff_jerk_s3
+        p_roll = b_roll + rr * T + self.base_roll_acc * K + self.base_roll_jerk * J
+        p_pitch = b_pitch + pr * T + self.base_pitch_acc * K + self.base_pitch_jerk * J
+        if self.ff_adapt_tau_s > 0.0 and not est_flags & 7:
+            self._adapt_feed_forward(b_roll, b_pitch, roll, pitch, dt_s)
+        g = self.ff_gain
         return self._act(
-            b_roll + rr * T + self.base_roll_acc * K,
-            b_pitch + pr * T + self.base_pitch_acc * K,
+            g[0] * p_roll + g[1] * p_pitch,
+            g[2] * p_roll + g[3] * p_pitch,
             0.0,
             0.0,
             0.0,
@@ -468,6 +533,60 @@ class ControlStep:
             dt_s,
             flags,
         )
+
+    def _adapt_feed_forward(
+        self,
+        b_roll: float,
+        b_pitch: float,
+        roll: float,
+        pitch: float,
+        dt_s: float,
+    ) -> None:
+        """Normalised LMS on the feed-forward gain: the platform's remaining tilt (roll,
+        pitch, rad, from its IMU) must not correlate with the base's (b_roll, b_pitch, rad).
+
+        With the mechanism commanded to −G·b the platform is left with e = (I − G)·b, so
+        G += (dt/τ)·e·bᵀ / P, P the running mean of |b|²/2 (floored at the square of
+        ``ff_adapt_min_rad``, so a still base teaches little), converges with time constant
+        τ.  It learns the base IMU's scale and cross-axis errors (±3 %, ±2 %) and the
+        mechanism's gain error; the prediction cancels the actuator's delay, so the base
+        estimate itself is the filtered reference (filtered-x LMS).  Both signals are
+        high-passed first (``ADAPT_HIGH_PASS_S``): a static base tilt and a static offset
+        are the outer integrator's, not a gain error.  The learned correction stays within
+        ``ADAPT_GAIN_LIMIT`` of identity, and a tick the platform could not follow
+        (saturated or held) teaches nothing.
+        """
+        if self.flags & (_flags.SATURATED | _flags.HELD):
+            return
+        h = dt_s / (ADAPT_HIGH_PASS_S + dt_s)
+        st = self._ff_state
+        st[0] += h * (b_roll - st[0])
+        st[1] += h * (b_pitch - st[1])
+        st[2] += h * (roll - st[2])
+        st[3] += h * (pitch - st[3])
+        xr = b_roll - st[0]
+        xp = b_pitch - st[1]
+        er = roll - st[2]
+        ep = pitch - st[3]
+        k = dt_s / self.ff_adapt_tau_s
+        p = st[4] + k * (0.5 * (xr * xr + xp * xp) - st[4])
+        floor = self.ff_adapt_min_rad * self.ff_adapt_min_rad
+        m = k / (p if p > floor else floor)
+        g = self.ff_gain
+        g0 = g[0] + m * er * xr
+        g1 = g[1] + m * er * xp
+        g2 = g[2] + m * ep * xr
+        g3 = g[3] + m * ep * xp
+        c = g0 + g1 + g2 + g3 + p
+        if c - c != 0.0:  # a non-finite input: forget this tick, keep what was learned
+            st[0] = st[1] = st[2] = st[3] = 0.0
+            return
+        st[4] = p
+        lim = ADAPT_GAIN_LIMIT
+        g[0] = 1.0 + lim if g0 > 1.0 + lim else (1.0 - lim if g0 < 1.0 - lim else g0)
+        g[1] = lim if g1 > lim else (-lim if g1 < -lim else g1)
+        g[2] = lim if g2 > lim else (-lim if g2 < -lim else g2)
+        g[3] = 1.0 + lim if g3 > 1.0 + lim else (1.0 - lim if g3 < 1.0 - lim else g3)
 
     def _remove_base_acceleration(
         self,
@@ -481,8 +600,9 @@ class ControlStep:
         b_pitch: float,
     ) -> tuple[float, float, float]:
         """Platform specific force minus the base's linear acceleration, in the platform frame."""
-        # Nominal gravity, not |f_B|: the base's own reading includes its acceleration.
-        g = GRAVITY_M_S2
+        # The long-run |f_B| (step_two_imus), not this tick's, which includes the
+        # acceleration; not the nominal g either, which the base IMU's scale error misses.
+        g = self._base_g if self._base_g > 0.0 else GRAVITY_M_S2
         cb = math.cos(b_pitch)
         lx = fbx + g * math.sin(b_pitch)
         ly = fby - g * math.sin(b_roll) * cb

@@ -165,15 +165,10 @@ def simulate(
     base_cal = None
     mount: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
     if cfg.base_imu.enabled:
-        cfg.base_imu.check_sample_rate(cfg.sensor.sample_rate_hz)
         r, p_, y = (math.radians(a) for a in cfg.base_imu.mounting_deg)
         mount = tuple(v for row in rotation_from_euler(r, p_, y) for v in row)
         base_params = params_from_config(
-            dataclasses.replace(
-                cfg.sensor,
-                error_source=cfg.base_imu.error_source,
-                dlpf_cfg=cfg.base_imu.dlpf_cfg,
-            ),
+            dataclasses.replace(cfg.sensor, error_source=cfg.base_imu.error_source),
             seed * 10 + _BASE_SENSOR_STREAM,
         )
         base_sensor = Mpu6050Model(base_params)
