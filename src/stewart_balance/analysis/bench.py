@@ -74,11 +74,19 @@ class _Recorder:
         self.outputs.append(out)
         return out
 
+    def step_two_imus(self, *args: Any) -> Any:
+        self.calls.append(args)
+        out = self.inner.step_two_imus(*args)
+        self.outputs.append(out)
+        return out
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
 
 
 VARIANTS = ("servo", "dc", "dc_kalman", "paper_kalman_dc")
+# Timed with ControlStep.step_two_imus (both IMUs, docs/base_imu.md), not ControlStep.step.
+TWO_IMU_VARIANTS = ("servo_base_imu",)
 
 
 def variant_config(cfg: Config, variant: str) -> tuple[Config, str | None]:
@@ -87,13 +95,16 @@ def variant_config(cfg: Config, variant: str) -> tuple[Config, str | None]:
     (the paper's whole loop: Kalman, DC motors, eqs. (1)-(2) small-angle levelling)."""
     import dataclasses
 
-    if variant not in VARIANTS:
-        raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
-    motor = dataclasses.replace(cfg.motor, model="servo" if variant == "servo" else "dc")
+    if variant not in VARIANTS + TWO_IMU_VARIANTS:
+        known = ", ".join(VARIANTS + TWO_IMU_VARIANTS)
+        raise ValueError(f"unknown variant {variant!r}; known: {known}")
+    servo = variant in ("servo", "servo_base_imu")
+    motor = dataclasses.replace(cfg.motor, model="servo" if servo else "dc")
     ctrl = cfg.controller
     if variant == "paper_kalman_dc":
         ctrl = dataclasses.replace(ctrl, levelling="paper")
-    out = dataclasses.replace(cfg, motor=motor, controller=ctrl)
+    base_imu = dataclasses.replace(cfg.base_imu, enabled=variant in TWO_IMU_VARIANTS)
+    out = dataclasses.replace(cfg, motor=motor, controller=ctrl, base_imu=base_imu)
     return out, ("kalman" if "kalman" in variant else None)
 
 
@@ -226,6 +237,10 @@ def bench_control(cfg: Config, quick: bool, long: bool) -> dict[str, Any]:
             "max_us": r["max_us"],
             "saturated_ticks_per_pass": float(_saturated_ticks(step, args)),
         }
+    for name in TWO_IMU_VARIANTS:
+        step, args, _ = record_closed_loop(cfg, name, ticks)
+        r = each_call_us(step.step_two_imus, args, calls=calls, reset=step.reset)
+        table[name] = {"median_us": r["median_us"], "p99_us": r["p99_us"], "max_us": r["max_us"]}
     default = "dc" if cfg.motor.model == "dc" else "servo"
     out: dict[str, Any] = {
         "control_step_us_median": table[default]["median_us"],

@@ -38,6 +38,8 @@ GRAVITY_M_S2 = 9.80665
 # tolerance).
 ADAPT_HIGH_PASS_S = 2.0
 ADAPT_GAIN_LIMIT = 0.15
+ADAPT_PERIOD_S = 0.015  # s between two updates of the adaptive gain (8 ticks at 500 Hz)
+_IDENTITY_3X3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 # Time constant of the base IMU's own gravity magnitude (remove_common_acceleration), s.
 BASE_GRAVITY_TAU_S = 10.0
 
@@ -127,6 +129,8 @@ class ControlStep:
         "ff_adapt_min_rad",
         "ff_gain",
         "_ff_state",
+        "_ff_dt",
+        "_ff_rate",
         "_base_g",
         "_blend_roll",
         "_blend_pitch",
@@ -219,6 +223,8 @@ class ControlStep:
         self.ff_gain = [1.0, 0.0, 0.0, 1.0]
         # high-pass states of b_roll, b_pitch, roll, pitch; running power of the base
         self._ff_state = [0.0, 0.0, 0.0, 0.0, 0.0]
+        self._ff_dt = 0.0
+        self._ff_rate: tuple[float, float] | None = None
         self._base_g = 0.0
         self.acc_full_scale = acc_full_scale_m_s2
         self.gyro_full_scale = gyro_full_scale_rad_s
@@ -419,26 +425,38 @@ class ControlStep:
         (single IMU) and raises BASE_IMU_FALLBACK.
         """
         be = self.base_estimator
-        if be is None or not (0.0 < dt_s < 1.0) or not _plausible(bax, bay, baz, bgx, bgy, bgz):
+        a = PLAUSIBLE_ACC_M_S2
+        w = PLAUSIBLE_GYRO_RAD_S
+        if (
+            be is None
+            or not (0.0 < dt_s < 1.0)
+            or not (-a <= bax <= a and -a <= bay <= a and -a <= baz <= a)  # _plausible, inline
+            or not (-w <= bgx <= w and -w <= bgy <= w and -w <= bgz <= w)
+        ):
+            self._ff_rate = None
             cmd = self.step(ax, ay, az, gx, gy, gz, motor_angles_rad, dt_s)
             self.flags |= _flags.BASE_IMU_FALLBACK
             return cmd
         m = self.base_mount  # sensor axes → base frame
-        fbx = m[0] * bax + m[1] * bay + m[2] * baz
-        fby = m[3] * bax + m[4] * bay + m[5] * baz
-        fbz = m[6] * bax + m[7] * bay + m[8] * baz
-        wbx = m[0] * bgx + m[1] * bgy + m[2] * bgz
-        wby = m[3] * bgx + m[4] * bgy + m[5] * bgz
-        wbz = m[6] * bgx + m[7] * bgy + m[8] * bgz
+        if m == _IDENTITY_3X3:  # the usual mounting: spare 18 products per tick
+            fbx, fby, fbz, wbx, wby, wbz = bax, bay, baz, bgx, bgy, bgz
+        else:
+            fbx = m[0] * bax + m[1] * bay + m[2] * baz
+            fby = m[3] * bax + m[4] * bay + m[5] * baz
+            fbz = m[6] * bax + m[7] * bay + m[8] * baz
+            wbx = m[0] * bgx + m[1] * bgy + m[2] * bgz
+            wby = m[3] * bgx + m[4] * bgy + m[5] * bgz
+            wbz = m[6] * bgx + m[7] * bgy + m[8] * bgz
         b_roll, b_pitch = be.update(fbx, fby, fbz, wbx, wby, wbz, dt_s)  # type: ignore[attr-defined]
         if getattr(be, "last_flags", 0) & 7:  # NaN, saturation or bad dt on the base IMU
+            self._ff_rate = None
             cmd = self.step(ax, ay, az, gx, gy, gz, motor_angles_rad, dt_s)
             self.flags |= _flags.BASE_IMU_FALLBACK
             return cmd
         self.base_est_roll = b_roll
         self.base_est_pitch = b_pitch
         if motor_angles_rad is None:
-            self._advance_mechanism_model(dt_s)
+            self.mechanism.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
         else:
             self._mechanism_from_encoders(motor_angles_rad)
         # Base gyro rates first (before the tilt blend below shifts b_roll, b_pitch).
@@ -460,6 +478,7 @@ class ControlStep:
             )
         dt_est = self._screen(ax, ay, az, gx, gy, gz, dt_s)
         if dt_est < 0.0:
+            self._ff_rate = None
             return self._hold(motor_angles_rad, dt_s)
         roll, pitch = self.estimator.update(ax, ay, az, gx, gy, gz, dt_est)  # type: ignore[attr-defined]
         est_flags = getattr(self.estimator, "last_flags", 0) & _flags.ESTIMATOR_MASK
@@ -475,25 +494,48 @@ class ControlStep:
         tp = math.sin(b_pitch) / cp if cp > 1e-6 else 0.0
         rr = wbx + tp * (sr * wby + cr * wbz)
         pr = cr * wby - sr * wbz
-        if self._started:
-            a = dt_s / (self.base_acc_tau_s + dt_s)
-            ar = self.base_roll_acc + a * ((rr - self.base_roll_rate) / dt_s - self.base_roll_acc)
-            ap = self.base_pitch_acc + a * (
-                (pr - self.base_pitch_rate) / dt_s - self.base_pitch_acc
-            )
+        started = self._started
+        prev = self._ff_rate
+        if (
+            started
+            and prev is not None
+            and prev[0] == self.base_roll_rate
+            and prev[1] == self.base_pitch_rate
+        ):
+            # The angular acceleration: the difference of the gyro rates, filtered only if
+            # configured (the DLPF already limits its band); the jerk: a filtered difference
+            # of that.  Locals: this runs every tick.
+            inv_dt = 1.0 / dt_s
+            acc_r0 = self.base_roll_acc
+            acc_p0 = self.base_pitch_acc
+            ar = (rr - prev[0]) * inv_dt
+            ap = (pr - prev[1]) * inv_dt
+            tau = self.base_acc_tau_s
+            if tau > 0.0:
+                a = dt_s / (tau + dt_s)
+                ar = acc_r0 + a * (ar - acc_r0)
+                ap = acc_p0 + a * (ap - acc_p0)
             j = dt_s / (self.base_jerk_tau_s + dt_s)
-            self.base_roll_jerk += j * ((ar - self.base_roll_acc) / dt_s - self.base_roll_jerk)
-            self.base_pitch_jerk += j * ((ap - self.base_pitch_acc) / dt_s - self.base_pitch_jerk)
-            self.base_roll_acc = ar
-            self.base_pitch_acc = ap
+            jr = self.base_roll_jerk
+            jp = self.base_pitch_jerk
+            jr += j * ((ar - acc_r0) * inv_dt - jr)
+            jp += j * ((ap - acc_p0) * inv_dt - jp)
         else:
-            self.base_roll_jerk = self.base_pitch_jerk = 0.0
+            # First tick, or the last tick was not this one's predecessor on the two-IMU
+            # path (a fallback or a hold in between): a difference across it would be a
+            # spike of K·Δω/dt, so start the differences afresh.
+            ar = ap = jr = jp = 0.0
+        self.base_roll_acc = ar
+        self.base_pitch_acc = ap
+        self._ff_rate = (rr, pr)
+        self.base_roll_jerk = jr
+        self.base_pitch_jerk = jp
         if self.base_blend_tau_s > 0.0:
             # Complementary filter of the two views of the base: the base gyro integrated at
             # high frequency (no accelerometer, so the vehicle's acceleration cannot enter),
             # the platform IMU minus the mechanism at low frequency (which keeps the platform
             # itself level, as feedback would).  The base IMU's own tilt starts it.
-            if not self._started:
+            if not started:
                 self._blend_roll, self._blend_pitch = b_roll, b_pitch
             cr_roll = self._blend_roll + rr * dt_s
             cr_pitch = self._blend_pitch + pr * dt_s
@@ -515,10 +557,15 @@ class ControlStep:
         T = self.ff_latency_s
         K = self.ff_accel_s2
         J = self.ff_jerk_s3
-        p_roll = b_roll + rr * T + self.base_roll_acc * K + self.base_roll_jerk * J
-        p_pitch = b_pitch + pr * T + self.base_pitch_acc * K + self.base_pitch_jerk * J
-        if self.ff_adapt_tau_s > 0.0 and not est_flags & 7:
-            self._adapt_feed_forward(b_roll, b_pitch, roll, pitch, dt_s)
+        p_roll = b_roll + rr * T + ar * K + jr * J  # eq. of config.base_imu.feed_forward_prediction
+        p_pitch = b_pitch + pr * T + ap * K + jp * J
+        # Every ADAPT_PERIOD_S (the correlation it averages lives below 5 Hz), over the time
+        # since the last update.
+        self._ff_dt += dt_s
+        if self._ff_dt >= ADAPT_PERIOD_S:
+            if self.ff_adapt_tau_s > 0.0 and not est_flags & 7:
+                self._adapt_feed_forward(b_roll, b_pitch, roll, pitch, self._ff_dt)
+            self._ff_dt = 0.0
         g = self.ff_gain
         return self._act(
             g[0] * p_roll + g[1] * p_pitch,
