@@ -152,3 +152,25 @@ def test_vehicle_with_servos_meets_the_issue_9_target() -> None:
     m, mo = statistics.fmean(ours), statistics.fmean(oracle)
     assert m <= 0.05  # of the base tilt RMS: the issue's −26 dB
     assert 20.0 * math.log10(m / mo) <= 3.0  # dB from the oracle
+
+
+def test_the_base_imus_rest_calibration_has_a_config_home() -> None:
+    # The same keys as [calibration], under the table name `calibrate --hardware` reports.
+    cfg = config_from_mapping(
+        {
+            "base_imu": {"enabled": True},
+            "base_imu_calibration": {
+                "init_roll_deg": 1.5,
+                "init_pitch_deg": -0.5,
+                "gyro_bias_rad_s": [0.01, -0.02, 0.003],
+            },
+        }
+    )
+    be = control_step_from_config(cfg).base_estimator
+    assert abs(be.init_roll_rad - math.radians(1.5)) < 1e-15  # type: ignore[attr-defined]
+    assert abs(be.init_pitch_rad - math.radians(-0.5)) < 1e-15  # type: ignore[attr-defined]
+    assert (be.bx, be.by, be.bz) == (0.01, -0.02, 0.003)  # type: ignore[attr-defined]
+    # An explicit calibration (run --base-calibration FILE) still wins.
+    other = dataclasses.replace(cfg.base_imu_calibration, init_roll_deg=0.0)
+    be2 = control_step_from_config(cfg, base_calibration=other).base_estimator
+    assert be2.init_roll_rad == 0.0  # type: ignore[attr-defined]

@@ -33,6 +33,11 @@ SECTIONS: tuple[tuple[str, type, str], ...] = (
     ("scenario", ScenarioConfig, "Simulation scenarios (base motion)"),
     ("runtime", RuntimeConfig, "Hardware runtime: I2C devices, servo mapping, failsafe"),
     ("base_imu", BaseImuConfig, "Optional second IMU on the base (docs/base_imu.md)"),
+    (
+        "base_imu_calibration",
+        CalibrationConfig,
+        "Rest calibration of the base IMU, as `calibrate --hardware` reports it",
+    ),
 )
 
 
@@ -50,6 +55,7 @@ class Config:
     scenario: ScenarioConfig = dataclasses.field(default_factory=ScenarioConfig)
     runtime: RuntimeConfig = dataclasses.field(default_factory=RuntimeConfig)
     base_imu: BaseImuConfig = dataclasses.field(default_factory=BaseImuConfig)
+    base_imu_calibration: CalibrationConfig = dataclasses.field(default_factory=CalibrationConfig)
 
 
 def config_from_mapping(data: Mapping[str, object], source: str | None = None) -> Config:

@@ -44,7 +44,8 @@ def control_step_from_config(
     """The control step of ``cfg``; ``voltage_limit_v`` given → DC motors with PIDs.
 
     With ``cfg.base_imu.enabled`` the step also holds the base IMU's estimator, calibrated
-    by ``base_calibration`` (its own rest calibration; defaults to none).
+    by ``base_calibration`` (its own rest calibration; by default the config's
+    ``[base_imu_calibration]``, which is none unless given).
     """
     c = cfg.controller
     est = make_estimator(estimator or c.estimator, cfg.filter, cfg.calibration)
@@ -52,7 +53,7 @@ def control_step_from_config(
     bi = cfg.base_imu
     if bi.enabled:
         base_est = make_estimator(
-            cfg.base_imu.estimator, cfg.filter, base_calibration or CalibrationConfig()
+            cfg.base_imu.estimator, cfg.filter, base_calibration or cfg.base_imu_calibration
         )
     r, p, y = (math.radians(a) for a in cfg.base_imu.mounting_deg)
     mount = tuple(v for row in rotation_from_euler(r, p, y) for v in row)
