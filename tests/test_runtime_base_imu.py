@@ -3,8 +3,9 @@ bus, read by the same driver, the two-IMU control step, and its fallback.
 
 Everything runs on the emulated rig with a simulated clock (no test sleeps).  Figures
 (seed 3, `vehicle`, 10 s, metrics after 2 s), from the test run: single platform IMU
-about 0.43° platform tilt RMS, with the base IMU about 0.27° (base 4.2° RMS); the
-simulator on the same seed: 0.31° with the base IMU.
+about 0.43° platform tilt RMS, with the base IMU about 0.12° (base 4.2° RMS); the
+simulator on the same seed: 0.18° with the base IMU (with noise the two differ by the
+random start of their gravity filters, see the agreement test).
 """
 
 import dataclasses
@@ -98,7 +99,7 @@ def test_base_imu_levels_vehicle_better_than_the_platform_imu_alone(
     r_base = float(base["platform_tilt_rms_deg"])  # type: ignore[arg-type]
     print(f"vehicle dry run: platform tilt RMS {r_single:.3f}° single IMU, {r_base:.3f}° two IMUs")
     # The issue's reference study: single IMU about -19 dB, feed-forward of the measured base
-    # clearly better; the simulator gives 0.44° vs 0.26° on this seed: ask for at least 25 %
+    # clearly better; the simulator gives 0.44° vs 0.18° on this seed: ask for at least 25 %
     # less tilt, far beyond the seed-to-seed spread of either figure.
     assert r_base < 0.75 * r_single
     b = base["base_imu"]
