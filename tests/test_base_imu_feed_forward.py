@@ -141,8 +141,8 @@ def test_vehicle_with_servos_meets_the_issue_9_target() -> None:
     """Issue 9: platform tilt RMS at most 5 % of the base's, within 3 dB of the oracle.
 
     The configuration of scripts/base_imu_table.py (20 s, metrics after 2 s, seeds 1-3
-    mean): measured 2.81 % against the oracle's 2.04 % (2.8 dB); seeds 4-6 2.92 % against
-    2.06 % (3.0 dB).  About 7 s."""
+    mean): measured 2.44 % against the oracle's 2.04 % (1.5 dB); seeds 4-6 2.45 % against
+    2.06 % (1.5 dB).  About 7 s."""
     cfg = config_from_mapping({"base_imu": {"enabled": True}})
     ours, oracle = [], []
     for seed in (1, 2, 3):

@@ -21,7 +21,7 @@ def with_base(**base: object) -> Config:
 def test_base_imu_levels_the_vehicle_better_than_the_platform_imu_alone() -> None:
     single = simulate(Config(), "vehicle", 10.0, seed=1).metrics(2.0)
     double = simulate(with_base(), "vehicle", 10.0, seed=1).metrics(2.0)
-    # servo, vehicle: measured 9.6 % → 2.8 %; a 25 % cut is the least we accept (the
+    # servo, vehicle: measured 9.6 % → 2.3 %; a 25 % cut is the least we accept (the
     # issue's target itself: test_base_imu_feed_forward.py)
     assert double["tilt_rms_ratio"] < 0.75 * single["tilt_rms_ratio"]
     assert "base IMU" in str(double["controller_input"])

@@ -3,8 +3,8 @@ bus, read by the same driver, the two-IMU control step, and its fallback.
 
 Everything runs on the emulated rig with a simulated clock (no test sleeps).  Figures
 (seed 3, `vehicle`, 10 s, metrics after 2 s), from the test run: single platform IMU
-about 0.43° platform tilt RMS, with the base IMU about 0.12° (base 4.2° RMS); the
-simulator on the same seed: 0.18° with the base IMU (with noise the two differ by the
+about 0.43° platform tilt RMS, with the base IMU about 0.11° (base 4.2° RMS); the
+simulator on the same seed: 0.16° with the base IMU (with noise the two differ by the
 random start of their gravity filters, see the agreement test).
 """
 
@@ -99,7 +99,7 @@ def test_base_imu_levels_vehicle_better_than_the_platform_imu_alone(
     r_base = float(base["platform_tilt_rms_deg"])  # type: ignore[arg-type]
     print(f"vehicle dry run: platform tilt RMS {r_single:.3f}° single IMU, {r_base:.3f}° two IMUs")
     # The issue's reference study: single IMU about -19 dB, feed-forward of the measured base
-    # clearly better; the simulator gives 0.44° vs 0.18° on this seed: ask for at least 25 %
+    # clearly better; the simulator gives 0.44° vs 0.16° on this seed: ask for at least 25 %
     # less tilt, far beyond the seed-to-seed spread of either figure.
     assert r_base < 0.75 * r_single
     b = base["base_imu"]
@@ -120,7 +120,7 @@ def test_dry_run_agrees_with_the_simulator_with_two_imus(tmp_path: Path) -> None
     with noise, each gravity filter starts from one noisy accelerometer sample (about 0.2°
     at DLPF_CFG 3, decaying with its 3 s time constant), and the two runs draw different
     noise, so on one seed their figures differ by a factor 0.7-1.7 (seeds 1-5 measured);
-    without it they agree to 6-8 % (seeds 3, 4)."""
+    without it they agree to 7-8 % (seeds 3, 4)."""
     cfg = config(True)
     quiet = dataclasses.replace(
         cfg.sensor,

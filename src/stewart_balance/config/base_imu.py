@@ -80,6 +80,15 @@ class BaseImuConfig:
         low_open=True,
         high=10.0,
     )
+    level_kp: float = setting(
+        0.5,
+        "Proportional gain of the two-IMU step's feedback on the platform IMU's remaining "
+        "tilt, rad/rad (the feed-forward alone is open loop through the servos' dead band); "
+        "0.5 keeps 8 dB of gain margin against the servos' response and the sensing delay "
+        "(docs/base_imu.md). The integral stays [controller] level_ki_per_s.",
+        low=0.0,
+        high=1.0,
+    )
     servo_delay_s: float = setting(
         0.0279,
         "Feed-forward: pure delay of the servos' response to a command, s (identified on the "

@@ -104,6 +104,7 @@ def control_step_from_config(
         base_jerk_tau_s=bi.jerk_tau_s,
         ff_adapt_tau_s=bi.adapt_tau_s,
         ff_adapt_min_rad=math.radians(bi.adapt_min_deg),
+        ff_level_kp=bi.level_kp,
         # A reading within 2 LSB of full scale is clipped: no measurement.
         acc_full_scale_m_s2=cfg.sensor.accel_range_g * 9.80665 * (1.0 - 2.0 / 32768.0),
         gyro_full_scale_rad_s=math.radians(cfg.sensor.gyro_range_dps) * (1.0 - 2.0 / 32768.0),

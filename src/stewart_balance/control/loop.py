@@ -126,6 +126,7 @@ class ControlStep:
         "base_roll_jerk",
         "base_pitch_jerk",
         "ff_adapt_tau_s",
+        "ff_level_kp",
         "ff_adapt_min_rad",
         "ff_gain",
         "_ff_state",
@@ -175,6 +176,7 @@ class ControlStep:
         base_jerk_tau_s: float = 0.01,
         ff_adapt_tau_s: float = 0.0,
         ff_adapt_min_rad: float = 0.0087,
+        ff_level_kp: float = 0.0,
         acc_full_scale_m_s2: float = PLAUSIBLE_ACC_M_S2,
         gyro_full_scale_rad_s: float = PLAUSIBLE_GYRO_RAD_S,
         stuck_ticks: int = 50,
@@ -218,6 +220,7 @@ class ControlStep:
         self.base_pitch_jerk = 0.0
         self.ff_adapt_tau_s = ff_adapt_tau_s
         self.ff_adapt_min_rad = ff_adapt_min_rad
+        self.ff_level_kp = ff_level_kp
         # Learned gain of the feed-forward (row-major 2×2, on roll and pitch): a property
         # of the base IMU and the mechanism, so it survives reset().
         self.ff_gain = [1.0, 0.0, 0.0, 1.0]
@@ -567,9 +570,13 @@ class ControlStep:
                 self._adapt_feed_forward(b_roll, b_pitch, roll, pitch, self._ff_dt)
             self._ff_dt = 0.0
         g = self.ff_gain
+        # Proportional feedback on the platform's remaining tilt, as a correction of the
+        # predicted base: the set-point ≈ −base, so +kp·tilt here is −kp·tilt there (the
+        # feed-forward alone is open loop through the servos' dead band).
+        kp = self.ff_level_kp
         return self._act(
-            g[0] * p_roll + g[1] * p_pitch,
-            g[2] * p_roll + g[3] * p_pitch,
+            g[0] * p_roll + g[1] * p_pitch + kp * roll,
+            g[2] * p_roll + g[3] * p_pitch + kp * pitch,
             0.0,
             0.0,
             0.0,
