@@ -3,8 +3,9 @@ bus, read by the same driver, the two-IMU control step, and its fallback.
 
 Everything runs on the emulated rig with a simulated clock (no test sleeps).  Figures
 (seed 3, `vehicle`, 10 s, metrics after 2 s), from the test run: single platform IMU
-about 0.43° platform tilt RMS, with the base IMU about 0.27° (base 4.2° RMS); the
-simulator on the same seed: 0.31° with the base IMU.
+about 0.43° platform tilt RMS, with the base IMU about 0.11° (base 4.2° RMS); the
+simulator on the same seed: 0.16° with the base IMU (with noise the two differ by the
+random start of their gravity filters, see the agreement test).
 """
 
 import dataclasses
@@ -98,7 +99,7 @@ def test_base_imu_levels_vehicle_better_than_the_platform_imu_alone(
     r_base = float(base["platform_tilt_rms_deg"])  # type: ignore[arg-type]
     print(f"vehicle dry run: platform tilt RMS {r_single:.3f}° single IMU, {r_base:.3f}° two IMUs")
     # The issue's reference study: single IMU about -19 dB, feed-forward of the measured base
-    # clearly better; the simulator gives 0.44° vs 0.26° on this seed: ask for at least 25 %
+    # clearly better; the simulator gives 0.44° vs 0.16° on this seed: ask for at least 25 %
     # less tilt, far beyond the seed-to-seed spread of either figure.
     assert r_base < 0.75 * r_single
     b = base["base_imu"]
@@ -111,15 +112,28 @@ def test_base_imu_levels_vehicle_better_than_the_platform_imu_alone(
     assert not np.any(log["flags"][running].astype(int) & BASE_IMU_FALLBACK)
 
 
-def test_dry_run_agrees_with_the_simulator_with_two_imus(
-    vehicle_runs: dict[str, tuple[dict[str, object], dict[str, np.ndarray]]],
-) -> None:
+def test_dry_run_agrees_with_the_simulator_with_two_imus(tmp_path: Path) -> None:
     """The simulator runs the same step on the same seeded base; the dry run adds register
-    quantisation, 12-bit PWM steps and I2C timing, so the figures agree to about 20 %."""
+    quantisation, 12-bit PWM steps and I2C timing, so the figures agree to about 20 %.
+
+    Both with noise-free sensors (their seeded offsets, scale and cross-axis errors kept):
+    with noise, each gravity filter starts from one noisy accelerometer sample (about 0.2°
+    at DLPF_CFG 3, decaying with its 3 s time constant), and the two runs draw different
+    noise, so on one seed their figures differ by a factor 0.7-1.7 (seeds 1-5 measured);
+    without it they agree to 7-8 % (seeds 3, 4)."""
     cfg = config(True)
+    quiet = dataclasses.replace(
+        cfg.sensor,
+        accel_noise_density_ug_rthz=0.0,
+        gyro_noise_density_dps_rthz=0.0,
+        gyro_bias_random_walk_dps_rts=0.0,
+        vibration_enabled=False,
+    )
+    cfg = dataclasses.replace(cfg, sensor=quiet)
     res = simulate(cfg, "vehicle", VEHICLE_S, SEED)
     sim = float(res.metrics(cfg.scenario.metrics_start_s, None)["platform_tilt_rms_deg"])  # type: ignore[arg-type]
-    dry_rms = float(vehicle_runs["base"][0]["platform_tilt_rms_deg"])  # type: ignore[arg-type]
+    summary, _, _ = dry(tmp_path, cfg, "vehicle", VEHICLE_S)
+    dry_rms = float(summary["platform_tilt_rms_deg"])  # type: ignore[arg-type]
     assert abs(dry_rms - sim) < 0.2 * sim  # deg
 
 

@@ -7,6 +7,7 @@ so the two run the very same controller with the very same settings.
 import math
 
 from stewart_balance.config import Config
+from stewart_balance.config.base_imu import feed_forward_prediction
 from stewart_balance.config.filter import CalibrationConfig
 from stewart_balance.control.loop import LEVELLING_EXACT, LEVELLING_PAPER, ControlStep
 from stewart_balance.control.pid import ANTI_WINDUP_BACK_CALCULATION, ANTI_WINDUP_CLAMP, Pid
@@ -43,14 +44,16 @@ def control_step_from_config(
     """The control step of ``cfg``; ``voltage_limit_v`` given → DC motors with PIDs.
 
     With ``cfg.base_imu.enabled`` the step also holds the base IMU's estimator, calibrated
-    by ``base_calibration`` (its own rest calibration; defaults to none).
+    by ``base_calibration`` (its own rest calibration; by default the config's
+    ``[base_imu_calibration]``, which is none unless given).
     """
     c = cfg.controller
     est = make_estimator(estimator or c.estimator, cfg.filter, cfg.calibration)
     base_est = None
-    if cfg.base_imu.enabled:
+    bi = cfg.base_imu
+    if bi.enabled:
         base_est = make_estimator(
-            cfg.base_imu.estimator, cfg.filter, base_calibration or CalibrationConfig()
+            cfg.base_imu.estimator, cfg.filter, base_calibration or cfg.base_imu_calibration
         )
     r, p, y = (math.radians(a) for a in cfg.base_imu.mounting_deg)
     mount = tuple(v for row in rotation_from_euler(r, p, y) for v in row)
@@ -58,6 +61,18 @@ def control_step_from_config(
     pids = motor_pids(cfg, voltage_limit_v) if voltage_limit_v is not None else None
     delay_s, tau_s, rate_max, dead_band = c.response_model(dc)
     latency_s, accel_s2 = c.prediction(dc)
+    # The feed-forward paths invert the motors' identified response; the base IMU's
+    # readings are late by its DLPF's group delay, the oracle's not at all.
+    ff_delay_s, ff_lag_s = bi.response(dc)
+    ff_latency_s, ff_accel_s2, ff_jerk_s3 = feed_forward_prediction(
+        ff_delay_s, ff_lag_s, *bi.sensing_delays_s(cfg.sensor.dlpf_cfg, cfg.sensor.sample_rate_hz)
+    )
+    oracle_latency_s, oracle_accel_s2, oracle_jerk_s3 = feed_forward_prediction(
+        ff_delay_s, ff_lag_s
+    )
+    if not c.latency_compensation:
+        ff_latency_s = ff_accel_s2 = ff_jerk_s3 = 0.0
+        oracle_latency_s = oracle_accel_s2 = oracle_jerk_s3 = 0.0
     return ControlStep(
         cfg.geometry.to_geometry(),
         est,
@@ -79,6 +94,17 @@ def control_step_from_config(
         base_mount=mount,
         remove_common_acceleration=cfg.base_imu.remove_common_acceleration,
         base_blend_tau_s=cfg.base_imu.blend_tau_s,
+        ff_latency_s=ff_latency_s,
+        ff_accel_s2=ff_accel_s2,
+        oracle_latency_s=oracle_latency_s,
+        oracle_accel_s2=oracle_accel_s2,
+        base_acc_tau_s=bi.acc_tau_s,
+        ff_jerk_s3=ff_jerk_s3,
+        oracle_jerk_s3=oracle_jerk_s3,
+        base_jerk_tau_s=bi.jerk_tau_s,
+        ff_adapt_tau_s=bi.adapt_tau_s,
+        ff_adapt_min_rad=math.radians(bi.adapt_min_deg),
+        ff_level_kp=bi.level_kp,
         # A reading within 2 LSB of full scale is clipped: no measurement.
         acc_full_scale_m_s2=cfg.sensor.accel_range_g * 9.80665 * (1.0 - 2.0 / 32768.0),
         gyro_full_scale_rad_s=math.radians(cfg.sensor.gyro_range_dps) * (1.0 - 2.0 / 32768.0),

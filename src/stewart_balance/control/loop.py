@@ -32,6 +32,16 @@ _SAT_BISECTIONS = 12
 PLAUSIBLE_ACC_M_S2 = 400.0
 PLAUSIBLE_GYRO_RAD_S = 70.0
 GRAVITY_M_S2 = 9.80665
+# The adaptive feed-forward gain (ControlStep._adapt_feed_forward): its signals are
+# high-passed with this time constant (s; the vehicle's tilt band starts at 0.3 Hz) and its
+# correction stays within this much of identity (five times the MPU-6050's ±3 % scale
+# tolerance).
+ADAPT_HIGH_PASS_S = 2.0
+ADAPT_GAIN_LIMIT = 0.15
+ADAPT_PERIOD_S = 0.015  # s between two updates of the adaptive gain (8 ticks at 500 Hz)
+_IDENTITY_3X3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+# Time constant of the base IMU's own gravity magnitude (remove_common_acceleration), s.
+BASE_GRAVITY_TAU_S = 10.0
 
 
 def _plausible(ax: float, ay: float, az: float, gx: float, gy: float, gz: float) -> bool:
@@ -105,6 +115,24 @@ class ControlStep:
         "base_est_roll",
         "base_est_pitch",
         "base_blend_tau_s",
+        "ff_latency_s",
+        "ff_accel_s2",
+        "oracle_latency_s",
+        "oracle_accel_s2",
+        "base_acc_tau_s",
+        "ff_jerk_s3",
+        "oracle_jerk_s3",
+        "base_jerk_tau_s",
+        "base_roll_jerk",
+        "base_pitch_jerk",
+        "ff_adapt_tau_s",
+        "ff_level_kp",
+        "ff_adapt_min_rad",
+        "ff_gain",
+        "_ff_state",
+        "_ff_dt",
+        "_ff_rate",
+        "_base_g",
         "_blend_roll",
         "_blend_pitch",
         "acc_full_scale",
@@ -138,6 +166,17 @@ class ControlStep:
         base_mount: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
         remove_common_acceleration: bool = True,
         base_blend_tau_s: float = 0.0,
+        ff_latency_s: float | None = None,
+        ff_accel_s2: float | None = None,
+        oracle_latency_s: float | None = None,
+        oracle_accel_s2: float | None = None,
+        base_acc_tau_s: float | None = None,
+        ff_jerk_s3: float = 0.0,
+        oracle_jerk_s3: float = 0.0,
+        base_jerk_tau_s: float = 0.01,
+        ff_adapt_tau_s: float = 0.0,
+        ff_adapt_min_rad: float = 0.0087,
+        ff_level_kp: float = 0.0,
         acc_full_scale_m_s2: float = PLAUSIBLE_ACC_M_S2,
         gyro_full_scale_rad_s: float = PLAUSIBLE_GYRO_RAD_S,
         stuck_ticks: int = 50,
@@ -167,6 +206,29 @@ class ControlStep:
         self.base_mount = base_mount
         self.remove_common_acceleration = remove_common_acceleration
         self.base_blend_tau_s = base_blend_tau_s
+        # The feed-forward paths (base IMU, oracle) predict with their own horizon; by
+        # default the single-IMU step's.
+        self.ff_latency_s = latency_s if ff_latency_s is None else ff_latency_s
+        self.ff_accel_s2 = prediction_accel_s2 if ff_accel_s2 is None else ff_accel_s2
+        self.oracle_latency_s = latency_s if oracle_latency_s is None else oracle_latency_s
+        self.oracle_accel_s2 = prediction_accel_s2 if oracle_accel_s2 is None else oracle_accel_s2
+        self.base_acc_tau_s = base_rate_tau_s if base_acc_tau_s is None else base_acc_tau_s
+        self.ff_jerk_s3 = ff_jerk_s3
+        self.oracle_jerk_s3 = oracle_jerk_s3
+        self.base_jerk_tau_s = base_jerk_tau_s
+        self.base_roll_jerk = 0.0
+        self.base_pitch_jerk = 0.0
+        self.ff_adapt_tau_s = ff_adapt_tau_s
+        self.ff_adapt_min_rad = ff_adapt_min_rad
+        self.ff_level_kp = ff_level_kp
+        # Learned gain of the feed-forward (row-major 2×2, on roll and pitch): a property
+        # of the base IMU and the mechanism, so it survives reset().
+        self.ff_gain = [1.0, 0.0, 0.0, 1.0]
+        # high-pass states of b_roll, b_pitch, roll, pitch; running power of the base
+        self._ff_state = [0.0, 0.0, 0.0, 0.0, 0.0]
+        self._ff_dt = 0.0
+        self._ff_rate: tuple[float, float] | None = None
+        self._base_g = 0.0
         self.acc_full_scale = acc_full_scale_m_s2
         self.gyro_full_scale = gyro_full_scale_rad_s
         self.stuck_ticks = stuck_ticks
@@ -309,6 +371,12 @@ class ControlStep:
         self.est_roll = platform_roll
         self.est_pitch = platform_pitch
         self._advance_mechanism_model(dt_s)
+        J = self.oracle_jerk_s3
+        if self._started:
+            self.base_roll_jerk = (base_roll_acc - self.base_roll_acc) / dt_s
+            self.base_pitch_jerk = (base_pitch_acc - self.base_pitch_acc) / dt_s
+        else:
+            self.base_roll_jerk = self.base_pitch_jerk = 0.0
         self.base_roll_rate = base_roll_rate
         self.base_pitch_rate = base_pitch_rate
         self.base_roll_acc = base_roll_acc
@@ -316,13 +384,15 @@ class ControlStep:
         self.base_roll = base_roll
         self.base_pitch = base_pitch
         self._started = True
+        T = self.oracle_latency_s
+        K = self.oracle_accel_s2
         return self._act(
-            base_roll,
-            base_pitch,
-            base_roll_rate,
-            base_pitch_rate,
-            base_roll_acc,
-            base_pitch_acc,
+            base_roll + base_roll_rate * T + base_roll_acc * K + self.base_roll_jerk * J,
+            base_pitch + base_pitch_rate * T + base_pitch_acc * K + self.base_pitch_jerk * J,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             platform_roll,
             platform_pitch,
             motor_angles_rad,
@@ -358,26 +428,38 @@ class ControlStep:
         (single IMU) and raises BASE_IMU_FALLBACK.
         """
         be = self.base_estimator
-        if be is None or not (0.0 < dt_s < 1.0) or not _plausible(bax, bay, baz, bgx, bgy, bgz):
+        a = PLAUSIBLE_ACC_M_S2
+        w = PLAUSIBLE_GYRO_RAD_S
+        if (
+            be is None
+            or not (0.0 < dt_s < 1.0)
+            or not (-a <= bax <= a and -a <= bay <= a and -a <= baz <= a)  # _plausible, inline
+            or not (-w <= bgx <= w and -w <= bgy <= w and -w <= bgz <= w)
+        ):
+            self._ff_rate = None
             cmd = self.step(ax, ay, az, gx, gy, gz, motor_angles_rad, dt_s)
             self.flags |= _flags.BASE_IMU_FALLBACK
             return cmd
         m = self.base_mount  # sensor axes → base frame
-        fbx = m[0] * bax + m[1] * bay + m[2] * baz
-        fby = m[3] * bax + m[4] * bay + m[5] * baz
-        fbz = m[6] * bax + m[7] * bay + m[8] * baz
-        wbx = m[0] * bgx + m[1] * bgy + m[2] * bgz
-        wby = m[3] * bgx + m[4] * bgy + m[5] * bgz
-        wbz = m[6] * bgx + m[7] * bgy + m[8] * bgz
+        if m == _IDENTITY_3X3:  # the usual mounting: spare 18 products per tick
+            fbx, fby, fbz, wbx, wby, wbz = bax, bay, baz, bgx, bgy, bgz
+        else:
+            fbx = m[0] * bax + m[1] * bay + m[2] * baz
+            fby = m[3] * bax + m[4] * bay + m[5] * baz
+            fbz = m[6] * bax + m[7] * bay + m[8] * baz
+            wbx = m[0] * bgx + m[1] * bgy + m[2] * bgz
+            wby = m[3] * bgx + m[4] * bgy + m[5] * bgz
+            wbz = m[6] * bgx + m[7] * bgy + m[8] * bgz
         b_roll, b_pitch = be.update(fbx, fby, fbz, wbx, wby, wbz, dt_s)  # type: ignore[attr-defined]
         if getattr(be, "last_flags", 0) & 7:  # NaN, saturation or bad dt on the base IMU
+            self._ff_rate = None
             cmd = self.step(ax, ay, az, gx, gy, gz, motor_angles_rad, dt_s)
             self.flags |= _flags.BASE_IMU_FALLBACK
             return cmd
         self.base_est_roll = b_roll
         self.base_est_pitch = b_pitch
         if motor_angles_rad is None:
-            self._advance_mechanism_model(dt_s)
+            self.mechanism.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
         else:
             self._mechanism_from_encoders(motor_angles_rad)
         # Base gyro rates first (before the tilt blend below shifts b_roll, b_pitch).
@@ -386,11 +468,20 @@ class ControlStep:
             # (which hold its zero-g offsets and mounting) were taken off.
             raw_roll = b_roll + getattr(be, "init_roll_rad", 0.0)
             raw_pitch = b_pitch + getattr(be, "init_pitch_rad", 0.0)
+            # Gravity's magnitude as the base IMU reads it (its z scale error is up to 3 %,
+            # 0.3 m/s²): the long-run mean of |f_B|, in which the zero-mean acceleration of
+            # the vehicle averages out.
+            norm = math.sqrt(fbx * fbx + fby * fby + fbz * fbz)
+            if self._base_g <= 0.0:
+                self._base_g = norm
+            else:
+                self._base_g += dt_s / BASE_GRAVITY_TAU_S * (norm - self._base_g)
             ax, ay, az = self._remove_base_acceleration(
                 ax, ay, az, fbx, fby, fbz, raw_roll, raw_pitch
             )
         dt_est = self._screen(ax, ay, az, gx, gy, gz, dt_s)
         if dt_est < 0.0:
+            self._ff_rate = None
             return self._hold(motor_angles_rad, dt_s)
         roll, pitch = self.estimator.update(ax, ay, az, gx, gy, gz, dt_est)  # type: ignore[attr-defined]
         est_flags = getattr(self.estimator, "last_flags", 0) & _flags.ESTIMATOR_MASK
@@ -406,16 +497,48 @@ class ControlStep:
         tp = math.sin(b_pitch) / cp if cp > 1e-6 else 0.0
         rr = wbx + tp * (sr * wby + cr * wbz)
         pr = cr * wby - sr * wbz
-        if self._started:
-            a = dt_s / (self.base_rate_tau_s + dt_s)
-            self.base_roll_acc += a * ((rr - self.base_roll_rate) / dt_s - self.base_roll_acc)
-            self.base_pitch_acc += a * ((pr - self.base_pitch_rate) / dt_s - self.base_pitch_acc)
+        started = self._started
+        prev = self._ff_rate
+        if (
+            started
+            and prev is not None
+            and prev[0] == self.base_roll_rate
+            and prev[1] == self.base_pitch_rate
+        ):
+            # The angular acceleration: the difference of the gyro rates, filtered only if
+            # configured (the DLPF already limits its band); the jerk: a filtered difference
+            # of that.  Locals: this runs every tick.
+            inv_dt = 1.0 / dt_s
+            acc_r0 = self.base_roll_acc
+            acc_p0 = self.base_pitch_acc
+            ar = (rr - prev[0]) * inv_dt
+            ap = (pr - prev[1]) * inv_dt
+            tau = self.base_acc_tau_s
+            if tau > 0.0:
+                a = dt_s / (tau + dt_s)
+                ar = acc_r0 + a * (ar - acc_r0)
+                ap = acc_p0 + a * (ap - acc_p0)
+            j = dt_s / (self.base_jerk_tau_s + dt_s)
+            jr = self.base_roll_jerk
+            jp = self.base_pitch_jerk
+            jr += j * ((ar - acc_r0) * inv_dt - jr)
+            jp += j * ((ap - acc_p0) * inv_dt - jp)
+        else:
+            # First tick, or the last tick was not this one's predecessor on the two-IMU
+            # path (a fallback or a hold in between): a difference across it would be a
+            # spike of K·Δω/dt, so start the differences afresh.
+            ar = ap = jr = jp = 0.0
+        self.base_roll_acc = ar
+        self.base_pitch_acc = ap
+        self._ff_rate = (rr, pr)
+        self.base_roll_jerk = jr
+        self.base_pitch_jerk = jp
         if self.base_blend_tau_s > 0.0:
             # Complementary filter of the two views of the base: the base gyro integrated at
             # high frequency (no accelerometer, so the vehicle's acceleration cannot enter),
             # the platform IMU minus the mechanism at low frequency (which keeps the platform
             # itself level, as feedback would).  The base IMU's own tilt starts it.
-            if not self._started:
+            if not started:
                 self._blend_roll, self._blend_pitch = b_roll, b_pitch
             cr_roll = self._blend_roll + rr * dt_s
             cr_pitch = self._blend_pitch + pr * dt_s
@@ -434,19 +557,90 @@ class ControlStep:
         self.base_roll = b_roll
         self.base_pitch = b_pitch
         self._started = True
+        T = self.ff_latency_s
+        K = self.ff_accel_s2
+        J = self.ff_jerk_s3
+        p_roll = b_roll + rr * T + ar * K + jr * J  # eq. of config.base_imu.feed_forward_prediction
+        p_pitch = b_pitch + pr * T + ap * K + jp * J
+        # Every ADAPT_PERIOD_S (the correlation it averages lives below 5 Hz), over the time
+        # since the last update.
+        self._ff_dt += dt_s
+        if self._ff_dt >= ADAPT_PERIOD_S:
+            if self.ff_adapt_tau_s > 0.0 and not est_flags & 7:
+                self._adapt_feed_forward(b_roll, b_pitch, roll, pitch, self._ff_dt)
+            self._ff_dt = 0.0
+        g = self.ff_gain
+        # Proportional feedback on the platform's remaining tilt, as a correction of the
+        # predicted base: the set-point ≈ −base, so +kp·tilt here is −kp·tilt there (the
+        # feed-forward alone is open loop through the servos' dead band).
+        kp = self.ff_level_kp
         return self._act(
-            b_roll,
-            b_pitch,
-            rr,
-            pr,
-            self.base_roll_acc,
-            self.base_pitch_acc,
+            g[0] * p_roll + g[1] * p_pitch + kp * roll,
+            g[2] * p_roll + g[3] * p_pitch + kp * pitch,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             roll,
             pitch,
             motor_angles_rad,
             dt_s,
             flags,
         )
+
+    def _adapt_feed_forward(
+        self,
+        b_roll: float,
+        b_pitch: float,
+        roll: float,
+        pitch: float,
+        dt_s: float,
+    ) -> None:
+        """Normalised LMS on the feed-forward gain: the platform's remaining tilt (roll,
+        pitch, rad, from its IMU) must not correlate with the base's (b_roll, b_pitch, rad).
+
+        With the mechanism commanded to −G·b the platform is left with e = (I − G)·b, so
+        G += (dt/τ)·e·bᵀ / P, P the running mean of |b|²/2 (floored at the square of
+        ``ff_adapt_min_rad``, so a still base teaches little), converges with time constant
+        τ.  It learns the base IMU's scale and cross-axis errors (±3 %, ±2 %) and the
+        mechanism's gain error; the prediction cancels the actuator's delay, so the base
+        estimate itself is the filtered reference (filtered-x LMS).  Both signals are
+        high-passed first (``ADAPT_HIGH_PASS_S``): a static base tilt and a static offset
+        are the outer integrator's, not a gain error.  The learned correction stays within
+        ``ADAPT_GAIN_LIMIT`` of identity, and a tick the platform could not follow
+        (saturated or held) teaches nothing.
+        """
+        if self.flags & (_flags.SATURATED | _flags.HELD):
+            return
+        h = dt_s / (ADAPT_HIGH_PASS_S + dt_s)
+        st = self._ff_state
+        st[0] += h * (b_roll - st[0])
+        st[1] += h * (b_pitch - st[1])
+        st[2] += h * (roll - st[2])
+        st[3] += h * (pitch - st[3])
+        xr = b_roll - st[0]
+        xp = b_pitch - st[1]
+        er = roll - st[2]
+        ep = pitch - st[3]
+        k = dt_s / self.ff_adapt_tau_s
+        p = st[4] + k * (0.5 * (xr * xr + xp * xp) - st[4])
+        floor = self.ff_adapt_min_rad * self.ff_adapt_min_rad
+        m = k / (p if p > floor else floor)
+        g = self.ff_gain
+        g0 = g[0] + m * er * xr
+        g1 = g[1] + m * er * xp
+        g2 = g[2] + m * ep * xr
+        g3 = g[3] + m * ep * xp
+        c = g0 + g1 + g2 + g3 + p
+        if c - c != 0.0:  # a non-finite input: forget this tick, keep what was learned
+            st[0] = st[1] = st[2] = st[3] = 0.0
+            return
+        st[4] = p
+        lim = ADAPT_GAIN_LIMIT
+        g[0] = 1.0 + lim if g0 > 1.0 + lim else (1.0 - lim if g0 < 1.0 - lim else g0)
+        g[1] = lim if g1 > lim else (-lim if g1 < -lim else g1)
+        g[2] = lim if g2 > lim else (-lim if g2 < -lim else g2)
+        g[3] = 1.0 + lim if g3 > 1.0 + lim else (1.0 - lim if g3 < 1.0 - lim else g3)
 
     def _remove_base_acceleration(
         self,
@@ -460,8 +654,9 @@ class ControlStep:
         b_pitch: float,
     ) -> tuple[float, float, float]:
         """Platform specific force minus the base's linear acceleration, in the platform frame."""
-        # Nominal gravity, not |f_B|: the base's own reading includes its acceleration.
-        g = GRAVITY_M_S2
+        # The long-run |f_B| (step_two_imus), not this tick's, which includes the
+        # acceleration; not the nominal g either, which the base IMU's scale error misses.
+        g = self._base_g if self._base_g > 0.0 else GRAVITY_M_S2
         cb = math.cos(b_pitch)
         lx = fbx + g * math.sin(b_pitch)
         ly = fby - g * math.sin(b_roll) * cb
