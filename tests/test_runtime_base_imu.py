@@ -19,7 +19,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from stewart_balance.cli.main import main
-from stewart_balance.config import Config
+from stewart_balance.config import Config, load_config
 from stewart_balance.control.flags import BASE_IMU_FALLBACK
 from stewart_balance.errors import ConfigError
 from stewart_balance.runtime.emulated import EmulatedWorld, SimClock
@@ -338,3 +338,23 @@ def test_base_monitor_state_machine() -> None:
     assert m.counts["base_imu_nack"] == 1
     assert not m.update("garbage", 0.2) and m.needs_start  # wake a reset chip at the probe
     assert [s for _, _, s in m.transitions] == [BASE_LOST, BASE_RECOVERING, BASE_IN_USE, BASE_LOST]
+
+
+def test_calibrate_hardware_base_imu_writes_the_config_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`calibrate --hardware --base-imu --write-config` gives the base IMU its config home:
+    the written [base_imu_calibration] equals the report's, and loads back."""
+    out = tmp_path / "cal.toml"
+    argv = ["calibrate", "--hardware", "--dry-run", "--base-imu", "--duration-s", "1"]
+    assert main([*argv, "--write-config", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    cfg = load_config(out)
+    want = report["base_imu_calibration"]
+    got = cfg.base_imu_calibration
+    assert got.gyro_bias_rad_s == tuple(want["gyro_bias_rad_s"])  # the same floats, via TOML
+    assert got.init_roll_deg == want["init_roll_deg"]
+    assert got.init_pitch_deg == want["init_pitch_deg"]
+    assert got.gyro_bias_rad_s != (0.0, 0.0, 0.0)  # the emulated sensor has offsets
+    assert main(["calibrate", "--base-imu", "--input", "x.csv", "--write-config", str(out)]) == 2
+    assert "only with --hardware" in capsys.readouterr().err

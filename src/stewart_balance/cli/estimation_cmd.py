@@ -5,6 +5,7 @@ records from the sensor itself is meant to be added as a separate code path.
 """
 
 import argparse
+import dataclasses
 import math
 import sys
 import tomllib
@@ -80,6 +81,12 @@ def register(sub: Any) -> None:
         type=float,
         default=5.0,
         help="with --hardware: length of the rest recording, s (default 5)",
+    )
+    p.add_argument(
+        "--base-imu",
+        action="store_true",
+        help="with --hardware: calibrate the second MPU-6050 on the base too and write "
+        "[base_imu_calibration] (same as [base_imu] enabled = true)",
     )
     p.add_argument(
         "--level-by",
@@ -186,21 +193,29 @@ def run_calibrate(args: argparse.Namespace) -> int:
         return run_calibrate_hardware(args)
     if args.dry_run:
         raise ConfigError("--dry-run", True, "only with --hardware")
+    if args.base_imu:
+        raise ConfigError("--base-imu", True, "only with --hardware")
     if args.input is None:
         raise ConfigError("--input", None, "a rest IMU CSV is required (or use --hardware)")
     return run_calibrate_file(args)
 
 
 def run_calibrate_hardware(args: argparse.Namespace) -> int:
-    """Record at rest through the MPU-6050 driver; write [calibration] and servo trims."""
+    """Record at rest through the MPU-6050 driver; write [calibration], the servo trims and,
+    with the base IMU on, [base_imu_calibration]."""
     from stewart_balance.runtime.session import calibrate_session
 
     cfg = config_of(args)
+    if args.base_imu:
+        cfg = dataclasses.replace(cfg, base_imu=dataclasses.replace(cfg.base_imu, enabled=True))
     tables: dict[str, dict[str, object]] = {}
     if args.config is not None:
         tables = tomllib.loads(Path(args.config).read_text(encoding="utf-8"))
     report = calibrate_session(cfg, args.dry_run, args.duration_s, args.level_by)
-    for name in ("calibration", "runtime"):
+    # [base_imu_calibration] too when the base IMU is on: the run reads it from the config.
+    for name in ("calibration", "runtime", "base_imu_calibration"):
+        if name not in report:
+            continue
         section = dict(tables.get(name, {}))
         section.update(report[name])
         tables[name] = section

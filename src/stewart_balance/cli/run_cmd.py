@@ -87,8 +87,12 @@ def run(args: argparse.Namespace) -> int:
         base_cal = load_base_calibration(Path(args.base_calibration))
     if not args.dry_run and cfg.calibration.gyro_bias_rad_s == (0.0, 0.0, 0.0):
         warn("no [calibration] in the config: run `stewart-balance calibrate --hardware` first")
-    if not args.dry_run and cfg.base_imu.enabled and base_cal is None:
-        warn("the base IMU is uncalibrated: pass --base-calibration (calibrate --hardware)")
+    base_uncalibrated = cfg.base_imu_calibration.gyro_bias_rad_s == (0.0, 0.0, 0.0)
+    if not args.dry_run and cfg.base_imu.enabled and base_cal is None and base_uncalibrated:
+        warn(
+            "the base IMU is uncalibrated: no [base_imu_calibration] in the config "
+            "(`calibrate --hardware --base-imu` writes it) and no --base-calibration"
+        )
     summary = run_session(
         cfg,
         Path(args.output),

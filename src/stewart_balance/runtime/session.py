@@ -7,10 +7,10 @@ on a simulated clock instead of ``/dev/i2c-N`` and the wall clock.
 
 With ``[base_imu] enabled`` (``run --base-imu``) a second MPU-6050 at
 ``base_imu.i2c_address`` on the same bus, with the same driver class, feeds the two-IMU
-control step.  Its rest calibration (``base_calibration`` of control/build.py) comes from
-the dry run's own rest recording, or on hardware from ``calibrate --hardware`` (report key
-``base_imu_calibration``) via :func:`load_base_calibration`: the [calibration] section has
-no place for a second IMU yet.
+control step.  Its rest calibration comes from the dry run's own rest recording, or on
+hardware from the config's ``[base_imu_calibration]`` (which ``calibrate --hardware
+--base-imu --write-config`` writes), or from a file given as ``base_calibration`` (``run
+--base-calibration``, read by :func:`load_base_calibration`), which wins.
 """
 
 import dataclasses
