@@ -165,11 +165,15 @@ class ControllerConfig:
         )
 
     def prediction(self, dc: bool) -> tuple[float, float]:
-        """(T, K) of the base prediction b + T·ḃ + K·b̈ for a delay D, lag τ, sensing S.
+        """(T, K) of the single-IMU base prediction b + T·ḃ + K·b̈ (delay D, lag τ, sensing S).
 
-        Commanding −b(t + T) through e^(−sD)/(1 + τs) after a measurement delayed by S
-        leaves an error that vanishes to second order in s for T = D + τ + S and
-        K = (D + S)·τ.
+        Inverting e^(−sL)/(1 + τs), L = D + S, needs (1 + τs)·e^(sL) = 1 + (L + τ)·s +
+        (L·τ + L²/2)·s² + …: T = L + τ is the first-order term exactly; K = L·τ keeps only
+        the cross part of the second-order term.  The L²/2 part is left out on purpose:
+        here b̈ is a second difference of an *inferred* base and too noisy for it (with
+        it, `vehicle` with servos measured 30.6 % instead of 10.4 %).  The two-IMU and
+        oracle steps, whose base rate is measured, use the full series (control/loop.py,
+        docs/base_imu.md).
         """
         if not self.latency_compensation:
             return 0.0, 0.0
