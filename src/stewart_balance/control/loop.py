@@ -32,6 +32,16 @@ _SAT_BISECTIONS = 12
 PLAUSIBLE_ACC_M_S2 = 400.0
 PLAUSIBLE_GYRO_RAD_S = 70.0
 GRAVITY_M_S2 = 9.80665
+# How fast a real reading can change (outlier screening, docs/faults.md D9): the platform's
+# angular acceleration and the sensor's jerk.  The MG996R's stall torque on its output-side
+# inertia (0.92 N·m / 2e-3 kg·m², config/motor.py) gives the unloaded crank at most
+# 460 rad/s², about half that in platform tilt; the largest change between two samples in
+# any fault-free scenario is 175 rad/s² (the 10° base step) and 1300 m/s³.  The DLPF's
+# impulse response is non-negative with unit DC gain, so its output never changes faster
+# than its input: the bounds hold for the readings too.  A real change faster than this
+# costs one held sample (the next one is always accepted), a spike is dropped.
+JUMP_GYRO_RAD_S2 = 500.0
+JUMP_ACC_M_S3 = 5000.0
 
 
 def _plausible(ax: float, ay: float, az: float, gx: float, gy: float, gz: float) -> bool:
@@ -114,6 +124,9 @@ class ControlStep:
         "_gap_s",
         "_same_ticks",
         "_last_sample",
+        "jump_gyro_rad_s2",
+        "jump_acc_m_s3",
+        "_jump_held",
     )
 
     def __init__(
@@ -142,6 +155,8 @@ class ControlStep:
         gyro_full_scale_rad_s: float = PLAUSIBLE_GYRO_RAD_S,
         stuck_ticks: int = 50,
         imu_timeout_s: float = 0.2,
+        jump_gyro_rad_s2: float = JUMP_GYRO_RAD_S2,
+        jump_acc_m_s3: float = JUMP_ACC_M_S3,
     ) -> None:
         self.geometry = geometry
         self.estimator = estimator
@@ -171,6 +186,8 @@ class ControlStep:
         self.gyro_full_scale = gyro_full_scale_rad_s
         self.stuck_ticks = stuck_ticks
         self.imu_timeout_s = imu_timeout_s
+        self.jump_gyro_rad_s2 = jump_gyro_rad_s2
+        self.jump_acc_m_s3 = jump_acc_m_s3
         self.reset()
 
     def reset(self) -> None:
@@ -210,6 +227,7 @@ class ControlStep:
         self._gap_s = 0.0
         self._same_ticks = 0
         self._last_sample = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._jump_held = True  # nothing to compare the first sample with
         base_reset = getattr(self.base_estimator, "reset", None)
         if base_reset is not None:
             base_reset()
@@ -257,14 +275,18 @@ class ControlStep:
             b_pitch = pitch - self.mech_pitch
         if self._started:
             # Filtered first and second differences of the inferred base tilt; the tilt
-            # itself enters the prediction unfiltered (no added lag).
-            a = dt_s / (self.base_rate_tau_s + dt_s)
-            rr = self.base_roll_rate + a * ((b_roll - self.base_roll) / dt_s - self.base_roll_rate)
-            pr = self.base_pitch_rate + a * (
-                (b_pitch - self.base_pitch) / dt_s - self.base_pitch_rate
+            # itself enters the prediction unfiltered (no added lag).  They are taken
+            # over the time since the last inferred base (dt_est: skipped samples
+            # included), not over one tick: after a gap the base moved for the whole gap.
+            a = dt_est / (self.base_rate_tau_s + dt_est)
+            rr = self.base_roll_rate + a * (
+                (b_roll - self.base_roll) / dt_est - self.base_roll_rate
             )
-            self.base_roll_acc += a * ((rr - self.base_roll_rate) / dt_s - self.base_roll_acc)
-            self.base_pitch_acc += a * ((pr - self.base_pitch_rate) / dt_s - self.base_pitch_acc)
+            pr = self.base_pitch_rate + a * (
+                (b_pitch - self.base_pitch) / dt_est - self.base_pitch_rate
+            )
+            self.base_roll_acc += a * ((rr - self.base_roll_rate) / dt_est - self.base_roll_acc)
+            self.base_pitch_acc += a * ((pr - self.base_pitch_rate) / dt_est - self.base_pitch_acc)
             self.base_roll_rate = rr
             self.base_pitch_rate = pr
         self.base_roll = b_roll
@@ -500,21 +522,37 @@ class ControlStep:
             and -gyr < gz < gyr
         )
         if ok:
-            last = self._last_sample
-            if (
-                ax == last[0]
-                and ay == last[1]
-                and az == last[2]
-                and gx == last[3]
-                and gy == last[4]
-                and gz == last[5]
-            ):
+            l0, l1, l2, l3, l4, l5 = self._last_sample
+            if ax == l0 and ay == l1 and az == l2 and gx == l3 and gy == l4 and gz == l5:
                 self._same_ticks += 1
+                self._jump_held = False
                 if self._same_ticks >= self.stuck_ticks:
                     ok = False
             else:
                 self._same_ticks = 0
                 self._last_sample = (ax, ay, az, gx, gy, gz)
+                if self._jump_held:
+                    # The sample after a held one is taken whatever it is: a real step
+                    # persists (this sample confirms it), after a spike it is back near
+                    # the one before; either way it is a measurement.
+                    self._jump_held = False
+                else:
+                    # A jump from the last reading beyond what the platform can do in
+                    # the time between them (JUMP_GYRO_RAD_S2, JUMP_ACC_M_S3) is held
+                    # for one tick: a spike is then dropped, its time carried over.
+                    span = dt_s + self._gap_s
+                    jg = self.jump_gyro_rad_s2 * span
+                    ja = self.jump_acc_m_s3 * span
+                    if not (
+                        -jg < gx - l3 < jg
+                        and -jg < gy - l4 < jg
+                        and -jg < gz - l5 < jg
+                        and -ja < ax - l0 < ja
+                        and -ja < ay - l1 < ja
+                        and -ja < az - l2 < ja
+                    ):
+                        self._jump_held = True
+                        ok = False
         if not ok:
             self._gap_s += dt_s
             return -1.0
