@@ -21,6 +21,7 @@ from stewart_balance.control.levelling import base_tilt_from_platform, mechanism
 from stewart_balance.control.mechanism import MechanismEstimate
 from stewart_balance.control.pid import Pid
 from stewart_balance.errors import UnreachablePoseError
+from stewart_balance.estimation.flags import ACC_REJECTED
 from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.kinematics.ik import motor_angles_and_yaw
 
@@ -42,6 +43,14 @@ GRAVITY_M_S2 = 9.80665
 # costs one held sample (the next one is always accepted), a spike is dropped.
 JUMP_GYRO_RAD_S2 = 500.0
 JUMP_ACC_M_S3 = 5000.0
+# Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
+# |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
+# RMS per axis stays within it, < 0.3 % of its samples beyond even with DC motors) and for
+# ACC_CLIP_HOLD_S after a reading at full scale (twice the 4.9 ms delay of the default DLPF,
+# dlpf_cfg 3 [MPU-6000 RM 4.3]: the shock's tail is still in the filter's output).  The gyro
+# is used throughout.
+ACC_GATE_M_S2 = 0.3 * GRAVITY_M_S2
+ACC_CLIP_HOLD_S = 0.01
 
 
 def _plausible(ax: float, ay: float, az: float, gx: float, gy: float, gz: float) -> bool:
@@ -127,6 +136,14 @@ class ControlStep:
         "jump_gyro_rad_s2",
         "jump_acc_m_s3",
         "_jump_held",
+        "acc_gate_m_s2",
+        "acc_clip_hold_s",
+        "_acc_gate_lo2",
+        "_acc_gate_hi2",
+        "_acc_clip_left_s",
+        "_acc_x",
+        "_acc_y",
+        "_acc_z",
     )
 
     def __init__(
@@ -157,6 +174,8 @@ class ControlStep:
         imu_timeout_s: float = 0.2,
         jump_gyro_rad_s2: float = JUMP_GYRO_RAD_S2,
         jump_acc_m_s3: float = JUMP_ACC_M_S3,
+        acc_gate_m_s2: float = ACC_GATE_M_S2,
+        acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
     ) -> None:
         self.geometry = geometry
         self.estimator = estimator
@@ -188,6 +207,12 @@ class ControlStep:
         self.imu_timeout_s = imu_timeout_s
         self.jump_gyro_rad_s2 = jump_gyro_rad_s2
         self.jump_acc_m_s3 = jump_acc_m_s3
+        self.acc_gate_m_s2 = acc_gate_m_s2
+        self.acc_clip_hold_s = acc_clip_hold_s
+        lo = max(0.0, GRAVITY_M_S2 - acc_gate_m_s2)
+        hi = GRAVITY_M_S2 + acc_gate_m_s2
+        self._acc_gate_lo2 = lo * lo
+        self._acc_gate_hi2 = hi * hi
         self.reset()
 
     def reset(self) -> None:
@@ -228,6 +253,9 @@ class ControlStep:
         self._same_ticks = 0
         self._last_sample = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._jump_held = True  # nothing to compare the first sample with
+        self._acc_clip_left_s = 0.0
+        self._acc_x = self._acc_y = 0.0
+        self._acc_z = GRAVITY_M_S2
         base_reset = getattr(self.base_estimator, "reset", None)
         if base_reset is not None:
             base_reset()
@@ -250,12 +278,28 @@ class ControlStep:
             bad = 0 if _plausible(ax, ay, az, gx, gy, gz) else _flags.IMU_INVALID
             self.flags = _flags.HELD | bad
             return self.commands
-        dt_est = self._screen(ax, ay, az, gx, gy, gz, dt_s)
+        dt_est = self._screen(ax, ay, az, gx, gy, gz, dt_s, True)
         if dt_est < 0.0:
             return self._hold(motor_angles_rad, dt_s)
+        n2 = ax * ax + ay * ay + az * az
+        left = self._acc_clip_left_s
+        if left <= 0.0 and self._acc_gate_lo2 < n2 < self._acc_gate_hi2:
+            self._acc_x = ax
+            self._acc_y = ay
+            self._acc_z = az
+            acc_held = 0
+        else:
+            # A knock: its edges below full scale are no tilt.  The accelerometer is
+            # held at its last accepted reading, the gyro goes on (D2).
+            if left > 0.0:
+                self._acc_clip_left_s = left - dt_s
+            ax = self._acc_x
+            ay = self._acc_y
+            az = self._acc_z
+            acc_held = ACC_REJECTED
         roll, pitch = self.estimator.update(ax, ay, az, gx, gy, gz, dt_est)  # type: ignore[attr-defined]
         est_flags = getattr(self.estimator, "last_flags", 0) & _flags.ESTIMATOR_MASK
-        flags = est_flags
+        flags = est_flags | acc_held
         if est_flags & 7:  # the estimator skipped this sample itself
             flags |= _flags.IMU_INVALID
         self.est_roll = roll
@@ -501,7 +545,15 @@ class ControlStep:
         return ax - x2, ay - y3, az - z3
 
     def _screen(
-        self, ax: float, ay: float, az: float, gx: float, gy: float, gz: float, dt_s: float
+        self,
+        ax: float,
+        ay: float,
+        az: float,
+        gx: float,
+        gy: float,
+        gz: float,
+        dt_s: float,
+        acc_clip_ok: bool = False,
     ) -> float:
         """The dt to give the estimator for this sample, or −1 to skip it.
 
@@ -554,8 +606,24 @@ class ControlStep:
                         self._jump_held = True
                         ok = False
         if not ok:
-            self._gap_s += dt_s
-            return -1.0
+            clipped = ax >= acc or ax <= -acc or ay >= acc or ay <= -acc or az >= acc or az <= -acc
+            if clipped:
+                self._acc_clip_left_s = self.acc_clip_hold_s  # a knock: see step()
+            p = PLAUSIBLE_ACC_M_S2
+            if not (
+                clipped
+                and acc_clip_ok
+                and -p <= ax <= p
+                and -p <= ay <= p
+                and -p <= az <= p
+                and -gyr < gx < gyr
+                and -gyr < gy < gyr
+                and -gyr < gz < gyr
+            ):
+                self._gap_s += dt_s
+                return -1.0
+            # Only the accelerometer is clipped and the caller holds it (step()): the
+            # gyro of this sample is a measurement.
         dt = dt_s + self._gap_s
         if self._gap_s > self.imu_timeout_s:
             # After a long gap the estimate is stale: start it afresh from this sample.
