@@ -215,13 +215,19 @@ class ControlStep:
         self._acc_gate_hi2 = hi * hi
         self.reset()
 
-    def reset(self) -> None:
-        """Back to home: level commands, zero integrals, PIDs restarted bumplessly."""
+    def reset(self, in_motion: bool = False) -> None:
+        """Back to home: level commands, zero integrals, PIDs restarted bumplessly.
+
+        ``in_motion``: the platform may be moving (a restart after the safe pose, not the
+        start after the rest calibration): the estimator keeps its learned bias and
+        starts from a mean of the coming samples (:meth:`restart_estimator`)."""
         home = self.geometry.home_motor_angle_rad
-        est = self.estimator
-        reset = getattr(est, "reset", None)
-        if reset is not None:
-            reset()
+        if in_motion:
+            self.restart_estimator()
+        else:
+            reset = getattr(self.estimator, "reset", None)
+            if reset is not None:
+                reset()
         self.est_roll = 0.0
         self.est_pitch = 0.0
         self.base_roll = 0.0
@@ -259,6 +265,22 @@ class ControlStep:
         base_reset = getattr(self.base_estimator, "reset", None)
         if base_reset is not None:
             base_reset()
+
+    def restart_estimator(self) -> None:
+        """Start the estimator afresh in motion: stale attitude forgotten, learned bias kept.
+
+        An estimator with ``restart()`` (the gravity filter, also inside the calibration
+        wrapper, whose own state is only its last output) starts from the mean of the
+        samples that follow; any other is ``reset()``.
+        """
+        est = self.estimator
+        restart = getattr(getattr(est, "inner", est), "restart", None)
+        if restart is not None:
+            restart()
+            return
+        reset = getattr(est, "reset", None)
+        if reset is not None:
+            reset()
 
     def step(
         self,
@@ -627,9 +649,7 @@ class ControlStep:
         dt = dt_s + self._gap_s
         if self._gap_s > self.imu_timeout_s:
             # After a long gap the estimate is stale: start it afresh from this sample.
-            reset = getattr(self.estimator, "reset", None)
-            if reset is not None:
-                reset()
+            self.restart_estimator()
             self._started = False
             dt = dt_s
         self._gap_s = 0.0

@@ -81,6 +81,7 @@ class GravityFilter:
         "_gly",
         "_glz",
         "_started",
+        "_init_s",
         "acc_reject_m_s2",
         "at_rest",
         "bias_gain_per_s",
@@ -162,6 +163,22 @@ class GravityFilter:
         self.pitch_rad = 0.0
         self.last_flags = 0
         self._started = False
+        self._init_s = math.inf  # no start phase: the first sample is trusted (at rest)
+
+    def restart(self) -> None:
+        """Forget the attitude but keep the learned gyro bias, and start again from the
+        mean of the samples that follow (for a restart in motion, e.g. after a dropout).
+
+        :meth:`reset` seats the low-pass on the first sample as if it had always read
+        that: right at rest (after the calibration), but in motion that one sample's
+        linear acceleration would stay in the estimate for seconds (τ).  Here the
+        first ``tau_acc_s`` of data are averaged with equal weight per second instead,
+        then the low-pass takes over (docs/faults.md, D6).
+        """
+        bx, by, bz = self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s
+        self.reset()
+        self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s = bx, by, bz
+        self._init_s = 0.0
 
     def set_bias(self, bx: float, by: float, bz: float) -> None:
         """Start from a known gyro bias (rad/s), e.g. from ``calibrate``."""
@@ -186,11 +203,9 @@ class GravityFilter:
             self.qw, self.qx, self.qy, self.qz = 1.0, 0.0, 0.0, 0.0
             self.vx, self.vy, self.vz = ax, ay, az
             self._set_coefficients(dt_s)
-            # DF-II-T state at steady state for a constant input (output = input)
-            k2 = self._b0 - self._a2
-            k1 = self._b1 - self._a1 + k2
-            self._s1x, self._s1y, self._s1z = k1 * ax, k1 * ay, k1 * az
-            self._s2x, self._s2y, self._s2z = k2 * ax, k2 * ay, k2 * az
+            self._seat()
+            if self._init_s < self.tau_acc_s:
+                self._init_s = dt_s  # the start phase's mean holds this sample's time
             self._glx, self._gly, self._glz = gx, gy, gz
             self._alx, self._aly, self._alz = ax, ay, az
             return self._output(0)
@@ -246,6 +261,30 @@ class GravityFilter:
         # 2b. the accelerometer in I, low-passed there (2nd-order Butterworth, DF-II-T).
         # Every sample enters with the same weight: linear acceleration averages out only
         # if the average is not skewed by which samples are kept.
+        px, py, pz = self.vx, self.vy, self.vz  # previous low-pass output in I
+        tx = 2.0 * (qy * az - qz * ay)
+        ty = 2.0 * (qz * ax - qx * az)
+        tz = 2.0 * (qx * ay - qy * ax)
+        ix = ax + qw * tx + qy * tz - qz * ty
+        iy = ay + qw * ty + qz * tx - qx * tz
+        iz = az + qw * tz + qx * ty - qy * tx
+        init = self._init_s
+        if init < self.tau_acc_s:
+            # Start phase: the time-weighted mean of every sample so far in I (the
+            # least-squares estimate of a constant), so one sample's linear acceleration
+            # does not stay in the estimate for τ; after τ of data the low-pass takes
+            # over from the mean, seated at its steady state.
+            init += dt_s
+            k = dt_s / init
+            self.vx = px + k * (ix - px)
+            self.vy = py + k * (iy - py)
+            self.vz = pz + k * (iz - pz)
+            self._init_s = init
+            if init >= self.tau_acc_s:
+                self._set_coefficients(dt_s)
+                self._seat()
+            self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s = bx, by, bz
+            return self._output(flags)
         if dt_s != self._dt_s:
             jump = abs(dt_s - self._dt_s) > 0.2 * self._dt_s
             self._set_coefficients(dt_s)
@@ -254,18 +293,8 @@ class GravityFilter:
                 # to the old coefficients and would ring for seconds (τ_acc).  Re-seat them
                 # at the steady state of the current output, as the start does.  Clock
                 # jitter (small changes) keeps the states.
-                k2 = self._b0 - self._a2
-                k1 = self._b1 - self._a1 + k2
-                self._s1x, self._s1y, self._s1z = k1 * self.vx, k1 * self.vy, k1 * self.vz
-                self._s2x, self._s2y, self._s2z = k2 * self.vx, k2 * self.vy, k2 * self.vz
+                self._seat()
         b0, b1, a1, a2 = self._b0, self._b1, self._a1, self._a2
-        px, py, pz = self.vx, self.vy, self.vz  # previous low-pass output in I
-        tx = 2.0 * (qy * az - qz * ay)
-        ty = 2.0 * (qz * ax - qx * az)
-        tz = 2.0 * (qx * ay - qy * ax)
-        ix = ax + qw * tx + qy * tz - qz * ty
-        iy = ay + qw * ty + qz * tx - qx * tz
-        iz = az + qw * tz + qx * ty - qy * tx
         vx = b0 * ix + self._s1x
         vy = b0 * iy + self._s1y
         vz = b0 * iz + self._s1z
@@ -302,6 +331,13 @@ class GravityFilter:
         self.bias_y_rad_s = m if by > m else (-m if by < -m else by)
         self.bias_z_rad_s = m if bz > m else (-m if bz < -m else bz)
         return self._output(flags)
+
+    def _seat(self) -> None:
+        """DF-II-T states at the steady state of the current output (output = input)."""
+        k2 = self._b0 - self._a2
+        k1 = self._b1 - self._a1 + k2
+        self._s1x, self._s1y, self._s1z = k1 * self.vx, k1 * self.vy, k1 * self.vz
+        self._s2x, self._s2y, self._s2z = k2 * self.vx, k2 * self.vy, k2 * self.vz
 
     def _set_coefficients(self, dt_s: float) -> None:
         """2nd-order Butterworth low-pass with time constant tau_acc_s at step dt_s.

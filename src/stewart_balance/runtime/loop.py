@@ -418,7 +418,8 @@ class RealTimeLoop:
             self.command = self.home_rad
         elif state == RUN and sample is not None:
             if self._restart_step:
-                self.step.reset()  # its estimator and integrals are stale after SAFE
+                # Its estimate and integrals are stale after SAFE; the rig may be moving.
+                self.step.reset(in_motion=True)
                 self._restart_step = False
                 self._last_step_t = None
             last = self._last_step_t
