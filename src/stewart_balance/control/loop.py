@@ -33,16 +33,16 @@ _SAT_BISECTIONS = 12
 PLAUSIBLE_ACC_M_S2 = 400.0
 PLAUSIBLE_GYRO_RAD_S = 70.0
 GRAVITY_M_S2 = 9.80665
-# How fast a real reading can change (outlier screening, docs/faults.md D9): the platform's
-# angular acceleration and the sensor's jerk.  The MG996R's stall torque on its output-side
-# inertia (0.92 N·m / 2e-3 kg·m², config/motor.py) gives the unloaded crank at most
-# 460 rad/s², about half that in platform tilt; the largest change between two samples in
-# any fault-free scenario is 175 rad/s² (the 10° base step) and 1300 m/s³.  The DLPF's
-# impulse response is non-negative with unit DC gain, so its output never changes faster
-# than its input: the bounds hold for the readings too.  A real change faster than this
-# costs one held sample (the next one is always accepted), a spike is dropped.
+# How fast a real gyro reading can change (outlier screening, docs/faults.md D9): the
+# platform's angular acceleration.  The MG996R's stall torque on its output-side inertia
+# (0.92 N·m / 2e-3 kg·m², config/motor.py) gives the unloaded crank at most 460 rad/s²,
+# about half that in platform tilt; the largest change between two samples in any
+# fault-free scenario is 175 rad/s² (the 10° base step).  The DLPF's impulse response is
+# non-negative with unit DC gain, so its output never changes faster than its input: the
+# bound holds for the readings too.  A real change faster than this costs one held sample
+# (the next one is always accepted); a spike is dropped.  Accelerometer outliers need no
+# rule of their own: one large enough to matter leaves the |f| gate below or clips.
 JUMP_GYRO_RAD_S2 = 500.0
-JUMP_ACC_M_S3 = 5000.0
 # Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
 # |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
 # RMS per axis stays within it, < 0.3 % of its samples beyond even with DC motors) and for
@@ -134,16 +134,14 @@ class ControlStep:
         "_same_ticks",
         "_last_sample",
         "jump_gyro_rad_s2",
-        "jump_acc_m_s3",
         "_jump_held",
         "acc_gate_m_s2",
         "acc_clip_hold_s",
         "_acc_gate_lo2",
         "_acc_gate_hi2",
+        "_acc_lo2",
         "_acc_clip_left_s",
-        "_acc_x",
-        "_acc_y",
-        "_acc_z",
+        "_acc",
     )
 
     def __init__(
@@ -173,7 +171,6 @@ class ControlStep:
         stuck_ticks: int = 50,
         imu_timeout_s: float = 0.2,
         jump_gyro_rad_s2: float = JUMP_GYRO_RAD_S2,
-        jump_acc_m_s3: float = JUMP_ACC_M_S3,
         acc_gate_m_s2: float = ACC_GATE_M_S2,
         acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
     ) -> None:
@@ -206,7 +203,6 @@ class ControlStep:
         self.stuck_ticks = stuck_ticks
         self.imu_timeout_s = imu_timeout_s
         self.jump_gyro_rad_s2 = jump_gyro_rad_s2
-        self.jump_acc_m_s3 = jump_acc_m_s3
         self.acc_gate_m_s2 = acc_gate_m_s2
         self.acc_clip_hold_s = acc_clip_hold_s
         lo = max(0.0, GRAVITY_M_S2 - acc_gate_m_s2)
@@ -260,8 +256,8 @@ class ControlStep:
         self._last_sample = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._jump_held = True  # nothing to compare the first sample with
         self._acc_clip_left_s = 0.0
-        self._acc_x = self._acc_y = 0.0
-        self._acc_z = GRAVITY_M_S2
+        self._acc_lo2 = self._acc_gate_lo2  # the gate open (see step())
+        self._acc = (0.0, 0.0, GRAVITY_M_S2)
         base_reset = getattr(self.base_estimator, "reset", None)
         if base_reset is not None:
             base_reset()
@@ -304,20 +300,20 @@ class ControlStep:
         if dt_est < 0.0:
             return self._hold(motor_angles_rad, dt_s)
         n2 = ax * ax + ay * ay + az * az
-        left = self._acc_clip_left_s
-        if left <= 0.0 and self._acc_gate_lo2 < n2 < self._acc_gate_hi2:
-            self._acc_x = ax
-            self._acc_y = ay
-            self._acc_z = az
+        if self._acc_lo2 < n2 < self._acc_gate_hi2:
+            self._acc = (ax, ay, az)
             acc_held = 0
         else:
             # A knock: its edges below full scale are no tilt.  The accelerometer is
-            # held at its last accepted reading, the gyro goes on (D2).
+            # held at its last accepted reading, the gyro goes on (D2).  After a reading
+            # at full scale the gate stays closed (_acc_lo2 = inf) for acc_clip_hold_s.
+            left = self._acc_clip_left_s
             if left > 0.0:
-                self._acc_clip_left_s = left - dt_s
-            ax = self._acc_x
-            ay = self._acc_y
-            az = self._acc_z
+                left -= dt_s
+                self._acc_clip_left_s = left
+                if left < 0.5 * dt_s:
+                    self._acc_lo2 = self._acc_gate_lo2
+            ax, ay, az = self._acc
             acc_held = ACC_REJECTED
         roll, pitch = self.estimator.update(ax, ay, az, gx, gy, gz, dt_est)  # type: ignore[attr-defined]
         est_flags = getattr(self.estimator, "last_flags", 0) & _flags.ESTIMATOR_MASK
@@ -611,26 +607,18 @@ class ControlStep:
                     # the one before; either way it is a measurement.
                     self._jump_held = False
                 else:
-                    # A jump from the last reading beyond what the platform can do in
-                    # the time between them (JUMP_GYRO_RAD_S2, JUMP_ACC_M_S3) is held
-                    # for one tick: a spike is then dropped, its time carried over.
-                    span = dt_s + self._gap_s
-                    jg = self.jump_gyro_rad_s2 * span
-                    ja = self.jump_acc_m_s3 * span
-                    if not (
-                        -jg < gx - l3 < jg
-                        and -jg < gy - l4 < jg
-                        and -jg < gz - l5 < jg
-                        and -ja < ax - l0 < ja
-                        and -ja < ay - l1 < ja
-                        and -ja < az - l2 < ja
-                    ):
+                    # A gyro jump from the last reading beyond what the platform can do
+                    # in the time between them (JUMP_GYRO_RAD_S2) is held for one tick:
+                    # a spike is then dropped, its time carried over.
+                    jg = self.jump_gyro_rad_s2 * (dt_s + self._gap_s)
+                    if not (-jg < gx - l3 < jg and -jg < gy - l4 < jg and -jg < gz - l5 < jg):
                         self._jump_held = True
                         ok = False
         if not ok:
             clipped = ax >= acc or ax <= -acc or ay >= acc or ay <= -acc or az >= acc or az <= -acc
-            if clipped:
-                self._acc_clip_left_s = self.acc_clip_hold_s  # a knock: see step()
+            if clipped:  # a knock: the |f| gate closes for acc_clip_hold_s (step())
+                self._acc_clip_left_s = self.acc_clip_hold_s
+                self._acc_lo2 = math.inf
             p = PLAUSIBLE_ACC_M_S2
             if not (
                 clipped

@@ -206,6 +206,7 @@ class GravityFilter:
             self._seat()
             if self._init_s < self.tau_acc_s:
                 self._init_s = dt_s  # the start phase's mean holds this sample's time
+                self._dt_s = 0.0  # see the start phase below
             self._glx, self._gly, self._glz = gx, gy, gz
             self._alx, self._aly, self._alz = ax, ay, az
             return self._output(0)
@@ -268,24 +269,25 @@ class GravityFilter:
         ix = ax + qw * tx + qy * tz - qz * ty
         iy = ay + qw * ty + qz * tx - qx * tz
         iz = az + qw * tz + qx * ty - qy * tx
-        init = self._init_s
-        if init < self.tau_acc_s:
-            # Start phase: the time-weighted mean of every sample so far in I (the
-            # least-squares estimate of a constant), so one sample's linear acceleration
-            # does not stay in the estimate for τ; after τ of data the low-pass takes
-            # over from the mean, seated at its steady state.
-            init += dt_s
-            k = dt_s / init
-            self.vx = px + k * (ix - px)
-            self.vy = py + k * (iy - py)
-            self.vz = pz + k * (iz - pz)
-            self._init_s = init
-            if init >= self.tau_acc_s:
-                self._set_coefficients(dt_s)
-                self._seat()
-            self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s = bx, by, bz
-            return self._output(flags)
         if dt_s != self._dt_s:
+            init = self._init_s
+            if init < self.tau_acc_s:
+                # Start phase after restart() (_dt_s is 0 then, so this branch costs the
+                # usual tick nothing): the time-weighted mean of every sample so far in I
+                # (the least-squares estimate of a constant), so one sample's linear
+                # acceleration does not stay in the estimate for τ; after τ of data the
+                # low-pass takes over from the mean, seated at its steady state.
+                init += dt_s
+                k = dt_s / init
+                self.vx = px + k * (ix - px)
+                self.vy = py + k * (iy - py)
+                self.vz = pz + k * (iz - pz)
+                self._init_s = init
+                if init >= self.tau_acc_s:
+                    self._set_coefficients(dt_s)
+                    self._seat()
+                self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s = bx, by, bz
+                return self._output(flags)
             jump = abs(dt_s - self._dt_s) > 0.2 * self._dt_s
             self._set_coefficients(dt_s)
             if jump:
