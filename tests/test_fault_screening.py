@@ -19,6 +19,7 @@ from stewart_balance.control.loop import (
     ACC_CLIP_HOLD_S,
     ACC_GATE_M_S2,
     JUMP_GYRO_RAD_S2,
+    KEEP_S,
     ControlStep,
 )
 from stewart_balance.estimation.calibration import CalibratedEstimator
@@ -292,3 +293,59 @@ def test_a_long_gap_restarts_the_estimator_in_motion() -> None:
     feed(step, stream)
     assert f.bias_x_rad_s == 0.001
     assert abs(f.roll_rad) < math.radians(0.3), math.degrees(f.roll_rad)
+
+
+# ------------------------------------------------------------------- D5, D8: long dt
+
+
+def test_a_gap_steps_the_low_pass_through_instead_of_re_seating_it() -> None:
+    # With the gyro still, a sample given with dt = 6 ticks must leave the filter where six
+    # one-tick updates of that sample would: the low-pass steps through the gap with its
+    # own coefficients (none redesigned, nothing re-seated).
+    tilt = (0.0, G * math.sin(0.2), G * math.cos(0.2), 0.0, 0.0, 0.0)
+    a, b = GravityFilter(), GravityFilter()
+    for f in (a, b):
+        for _ in range(100):
+            f.update(*LEVEL, DT)
+    a.update(*tilt, 6 * DT)
+    for _ in range(6):
+        b.update(*tilt, DT)
+    assert abs(a.vy - b.vy) < 1e-12 and abs(a.vz - b.vz) < 1e-12  # m/s²
+    # (the bias loop learns from each step's turn of v: six small updates against one,
+    # 7e-11 rad apart; redesigning and re-seating instead: far more: 2e-5 rad)
+    assert abs(a.roll_rad - b.roll_rad) < 1e-9  # rad
+    assert a._dt_s == DT  # s: the coefficients are still those of one tick
+
+
+def test_a_restart_that_keeps_the_estimate_weighs_it_as_keep_s_of_data() -> None:
+    f = GravityFilter()
+    for _ in range(100):
+        f.update(*LEVEL, DT)
+    keep = 0.5  # s
+    f.restart(keep)
+    r = 0.2  # rad: the next sample reads another tilt
+    roll, _ = f.update(0.0, G * math.sin(r), G * math.cos(r), 0.0, 0.0, 0.0, DT)
+    k = DT / (keep + DT)  # its weight in the mean
+    want = math.atan2(k * G * math.sin(r), (1 - k) * G + k * G * math.cos(r))
+    assert abs(roll - want) < 1e-12  # rad
+
+
+class Restarts(Recorder):
+    def __init__(self) -> None:
+        super().__init__()
+        self.restarts: list[float] = []
+
+    def restart(self, keep_s: float) -> None:
+        self.restarts.append(keep_s)
+
+
+def test_the_step_restarts_the_estimator_after_a_stale_gap() -> None:
+    est = Restarts()
+    step, _ = make_step(est)
+    feed(step, [LEVEL] * 5)
+    step.step(*LEVEL, None, 0.02)  # a 20 ms overrun: the gyro carries it
+    assert est.restarts == []
+    step.step(*LEVEL, None, 0.13)  # a timed-out read: stale, but not unknown
+    assert est.restarts == [KEEP_S]
+    feed(step, [(math.nan,) * 6] * (round(step.imu_timeout_s / DT) + 2) + [LEVEL])
+    assert est.restarts == [KEEP_S, 0.0]  # home was commanded: forgotten

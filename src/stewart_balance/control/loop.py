@@ -43,6 +43,15 @@ GRAVITY_M_S2 = 9.80665
 # (the next one is always accepted); a spike is dropped.  Accelerometer outliers need no
 # rule of their own: one large enough to matter leaves the |f| gate below or clips.
 JUMP_GYRO_RAD_S2 = 500.0
+# A gap in the data longer than STALE_GAP_S (a long read retry, skipped samples) leaves the
+# attitude stale: the gyro saw none of the motion in it (~3° after the 130 ms of a timed-out
+# read on the vehicle scenario).  The estimator then restarts in motion (restart_estimator)
+# with its current estimate counting as KEEP_S of data in the new mean: off by the missed
+# motion, but not unknown.  Not a tuned value: 0.25, 0.5 and 1 s left 0.81°, 1.07° and
+# 1.11° 3-5 s after that gap (docs/faults.md D5).  After a gap beyond imu_timeout_s (home
+# commanded) the estimate is forgotten.
+STALE_GAP_S = 0.05
+KEEP_S = 0.5
 # Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
 # |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
 # RMS per axis stays within it, < 0.3 % of its samples beyond even with DC motors) and for
@@ -130,6 +139,7 @@ class ControlStep:
         "gyro_full_scale",
         "stuck_ticks",
         "imu_timeout_s",
+        "stale_gap_s",
         "_gap_s",
         "_same_ticks",
         "_last_sample",
@@ -170,6 +180,7 @@ class ControlStep:
         gyro_full_scale_rad_s: float = PLAUSIBLE_GYRO_RAD_S,
         stuck_ticks: int = 50,
         imu_timeout_s: float = 0.2,
+        stale_gap_s: float = STALE_GAP_S,
         jump_gyro_rad_s2: float = JUMP_GYRO_RAD_S2,
         acc_gate_m_s2: float = ACC_GATE_M_S2,
         acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
@@ -202,6 +213,7 @@ class ControlStep:
         self.gyro_full_scale = gyro_full_scale_rad_s
         self.stuck_ticks = stuck_ticks
         self.imu_timeout_s = imu_timeout_s
+        self.stale_gap_s = stale_gap_s
         self.jump_gyro_rad_s2 = jump_gyro_rad_s2
         self.acc_gate_m_s2 = acc_gate_m_s2
         self.acc_clip_hold_s = acc_clip_hold_s
@@ -262,17 +274,18 @@ class ControlStep:
         if base_reset is not None:
             base_reset()
 
-    def restart_estimator(self) -> None:
+    def restart_estimator(self, keep_s: float = 0.0) -> None:
         """Start the estimator afresh in motion: stale attitude forgotten, learned bias kept.
 
         An estimator with ``restart()`` (the gravity filter, also inside the calibration
         wrapper, whose own state is only its last output) starts from the mean of the
-        samples that follow; any other is ``reset()``.
+        samples that follow, in which its current estimate counts as ``keep_s`` seconds
+        of data (0: forgotten); any other is ``reset()``.
         """
         est = self.estimator
         restart = getattr(getattr(est, "inner", est), "restart", None)
         if restart is not None:
-            restart()
+            restart(keep_s)
             return
         reset = getattr(est, "reset", None)
         if reset is not None:
@@ -635,9 +648,10 @@ class ControlStep:
             # Only the accelerometer is clipped and the caller holds it (step()): the
             # gyro of this sample is a measurement.
         dt = dt_s + self._gap_s
-        if self._gap_s > self.imu_timeout_s:
-            # After a long gap the estimate is stale: start it afresh from this sample.
-            self.restart_estimator()
+        if dt > self.stale_gap_s:
+            # After a long gap the estimate is stale (the gyro saw none of the motion in
+            # it): start it afresh from this sample, in motion.
+            self.restart_estimator(KEEP_S if self._gap_s <= self.imu_timeout_s else 0.0)
             self._started = False
             dt = dt_s
         self._gap_s = 0.0

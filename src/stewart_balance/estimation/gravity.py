@@ -105,6 +105,7 @@ class GravityFilter:
     )
 
     REST_FILTER_TAU_S = 0.5  # low-pass of the rest detector (VQF uses 0.5 s as well)
+    MAX_SUBSTEPS = 32  # longest gap (in ticks) the low-pass steps through, see update()
 
     def __init__(
         self,
@@ -165,16 +166,22 @@ class GravityFilter:
         self._started = False
         self._init_s = math.inf  # no start phase: the first sample is trusted (at rest)
 
-    def restart(self) -> None:
-        """Forget the attitude but keep the learned gyro bias, and start again from the
-        mean of the samples that follow (for a restart in motion, e.g. after a dropout).
+    def restart(self, keep_s: float = 0.0) -> None:
+        """Start again from the mean of the samples that follow (for a restart in motion,
+        e.g. after a dropout), keeping the learned gyro bias.
 
         :meth:`reset` seats the low-pass on the first sample as if it had always read
         that: right at rest (after the calibration), but in motion that one sample's
         linear acceleration would stay in the estimate for seconds (τ).  Here the
         first ``tau_acc_s`` of data are averaged with equal weight per second instead,
-        then the low-pass takes over (docs/faults.md, D6).
+        then the low-pass takes over (docs/faults.md, D6).  ``keep_s`` > 0 (s): the
+        current estimate is kept and enters that mean as ``keep_s`` seconds of data (a
+        short gap: the estimate is off by the motion the gyro missed, not unknown).
         """
+        if keep_s > 0.0 and self._started:
+            self._init_s = keep_s
+            self._dt_s = 0.0  # into the start phase at the next update
+            return
         bx, by, bz = self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s
         self.reset()
         self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s = bx, by, bz
@@ -288,14 +295,20 @@ class GravityFilter:
                     self._seat()
                 self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s = bx, by, bz
                 return self._output(flags)
-            jump = abs(dt_s - self._dt_s) > 0.2 * self._dt_s
-            self._set_coefficients(dt_s)
-            if jump:
-                # A gap (skipped samples) changes dt a lot: the old DF-II-T states belong
-                # to the old coefficients and would ring for seconds (τ_acc).  Re-seat them
-                # at the steady state of the current output, as the start does.  Clock
-                # jitter (small changes) keeps the states.
+            # A longer dt after skipped samples: the low-pass steps n times at its own dt
+            # with this sample held (the zero-order-hold discretisation), so its states
+            # stay those of its coefficients.  New coefficients for the new dt would not
+            # fit the old DF-II-T states (a transient ringing for seconds, τ), and
+            # re-seating the states at the output forgets the filter's motion: at 20 NaN
+            # bursts a second that froze it (docs/faults.md D8).  Clock jitter (n = 1)
+            # keeps everything as it is; only a real change of rate (dt beyond
+            # MAX_SUBSTEPS ticks or under half of one) redesigns and re-seats.
+            n = int(dt_s / self._dt_s + 0.5)
+            if n > self.MAX_SUBSTEPS or n < 1:
+                self._set_coefficients(dt_s)
                 self._seat()
+            elif n > 1:
+                self._hold_steps(ix, iy, iz, n - 1)
         b0, b1, a1, a2 = self._b0, self._b1, self._a1, self._a2
         vx = b0 * ix + self._s1x
         vy = b0 * iy + self._s1y
@@ -333,6 +346,24 @@ class GravityFilter:
         self.bias_y_rad_s = m if by > m else (-m if by < -m else by)
         self.bias_z_rad_s = m if bz > m else (-m if bz < -m else bz)
         return self._output(flags)
+
+    def _hold_steps(self, ix: float, iy: float, iz: float, n: int) -> None:
+        """``n`` low-pass steps at the filter's own dt with the input (m/s², in I) held."""
+        b0, b1, a1, a2 = self._b0, self._b1, self._a1, self._a2
+        s1x, s1y, s1z = self._s1x, self._s1y, self._s1z
+        s2x, s2y, s2z = self._s2x, self._s2y, self._s2z
+        for _ in range(n):
+            vx = b0 * ix + s1x
+            vy = b0 * iy + s1y
+            vz = b0 * iz + s1z
+            s1x = b1 * ix - a1 * vx + s2x
+            s1y = b1 * iy - a1 * vy + s2y
+            s1z = b1 * iz - a1 * vz + s2z
+            s2x = b0 * ix - a2 * vx
+            s2y = b0 * iy - a2 * vy
+            s2z = b0 * iz - a2 * vz
+        self._s1x, self._s1y, self._s1z = s1x, s1y, s1z
+        self._s2x, self._s2y, self._s2z = s2x, s2y, s2z
 
     def _seat(self) -> None:
         """DF-II-T states at the steady state of the current output (output = input)."""
