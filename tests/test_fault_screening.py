@@ -312,7 +312,7 @@ def test_a_gap_steps_the_low_pass_through_instead_of_re_seating_it() -> None:
         b.update(*tilt, DT)
     assert abs(a.vy - b.vy) < 1e-12 and abs(a.vz - b.vz) < 1e-12  # m/s²
     # (the bias loop learns from each step's turn of v: six small updates against one,
-    # 7e-11 rad apart; redesigning and re-seating instead: far more: 2e-5 rad)
+    # 7e-11 rad apart.  Redesigned and re-seated instead, v is 1e-5 m/s² off at once)
     assert abs(a.roll_rad - b.roll_rad) < 1e-9  # rad
     assert a._dt_s == DT  # s: the coefficients are still those of one tick
 
