@@ -349,3 +349,30 @@ def test_the_step_restarts_the_estimator_after_a_stale_gap() -> None:
     assert est.restarts == [KEEP_S]
     feed(step, [(math.nan,) * 6] * (round(step.imu_timeout_s / DT) + 2) + [LEVEL])
     assert est.restarts == [KEEP_S, 0.0]  # home was commanded: forgotten
+
+
+# ------------------------------------------------------------------- D4: slower ticks
+
+
+def _start_of_motion_s(dt_first: float, dt_rest: float, delay_ticks: int) -> float:
+    """When the command model starts to follow a step command given at t = 0: the start
+    of the first tick in which it moves (s)."""
+    from stewart_balance.control.mechanism import MechanismEstimate
+
+    m = MechanismEstimate(GEOM, 0.0, delay_ticks, 0.02)
+    m.follow(0.0, 0.0, 0.0, dt_first)  # the first tick: the loop's period
+    t = -dt_rest
+    while m.roll == 0.0:
+        m.follow(0.1, 0.0, 0.0, dt_rest)
+        t += dt_rest
+    return t
+
+
+def test_the_actuator_delay_is_kept_in_seconds_when_ticks_get_longer() -> None:
+    # Eight ticks of delay at 2 ms (+ the tick the command is sent in): the model starts
+    # moving 18 ms after the command at 2 ms ticks; with 5 ms ticks (a 3 ms overrun after
+    # each) it must start at the same time to within one tick, not after 9 × 5 = 45 ms.
+    nominal = _start_of_motion_s(DT, DT, 8)
+    assert abs(nominal - 0.018) < 1e-9  # s
+    slow = _start_of_motion_s(DT, 0.005, 8)
+    assert abs(slow - nominal) <= 0.005 + 1e-9, slow  # s

@@ -76,6 +76,8 @@ class MechanismEstimate:
         "yaw",
         "_ring",
         "_ring_i",
+        "_dt0",
+        "_slots",
         "_jinv",
         "_jinv_age",
     )
@@ -104,6 +106,8 @@ class MechanismEstimate:
         self.yaw = 0.0
         self._ring = [(0.0, 0.0, 0.0)] * (self.delay_ticks + 1)
         self._ring_i = 0
+        self._dt0 = 0.0  # the tick the delay was given in: the first one (the period)
+        self._slots = 0.0  # delay-line slots a longer tick owes, in ticks of _dt0
         self._jinv: tuple[tuple[float, ...], ...] | None = None
         self._jinv_age = 0
 
@@ -112,8 +116,11 @@ class MechanismEstimate:
         ring = self._ring
         i = self._ring_i
         delayed = ring[i]
-        ring[i] = (cmd_roll, cmd_pitch, cmd_yaw)
+        cmd = (cmd_roll, cmd_pitch, cmd_yaw)
+        ring[i] = cmd
         self._ring_i = (i + 1) % len(ring)
+        if dt_s != self._dt0:
+            self._advance_slots(cmd, dt_s)
         k = dt_s / (self.tau_s + dt_s)
         er = delayed[0] - self.roll
         ep = delayed[1] - self.pitch
@@ -133,6 +140,31 @@ class MechanismEstimate:
         self.roll += dr
         self.pitch += dp
         self.yaw += k * (delayed[2] - self.yaw)
+
+    def _advance_slots(self, cmd: tuple[float, float, float], dt_s: float) -> None:
+        """Keep the delay line in seconds when a tick is not the period (docs/faults.md D4).
+
+        The line has one slot per tick of the first ``dt_s`` seen (the loop period); a
+        tick k periods long moves it on k slots (the command repeated: it was in force
+        all that time), with fractions carried to the next ticks, so a slower loop
+        (overruns) sees the same delay in seconds, not a longer one.
+        """
+        if not dt_s > 0.0:  # a held tick (no encoder reading): no time passed
+            return
+        if self._dt0 == 0.0:
+            self._dt0 = dt_s
+            return
+        # (shorter ticks leave a debt, bounded to one slot: clock jitter averages out)
+        slots = max(-1.0, self._slots + dt_s / self._dt0 - 1.0)  # one slot already taken
+        ring = self._ring
+        n = len(ring)
+        i = self._ring_i
+        while slots >= 1.0:
+            ring[i] = cmd
+            i = (i + 1) % n
+            slots -= 1.0
+        self._ring_i = i
+        self._slots = slots
 
     def from_encoders(
         self,
