@@ -298,62 +298,30 @@ CASES = [
 ]
 
 # Cases that miss their stated behaviour, with the cause this matrix found (docs/faults.md).
+# Fixed and no longer listed: D2 (knocks), D4 (overruns), D6 and D7 (restart after the
+# safe pose), D8 (NaN bursts), D9 (spikes); docs/faults.md says how and what was measured.
 _D1 = (
-    "D1 (partly fixed): the control step now holds its set-points on invalid or stuck data "
-    "and commands home after imu_timeout_s (0.2 s), so it no longer runs away (16-21° before), "
-    "but without data the platform tilts with the base (about 6° on vehicle) and the "
-    "restarted estimator needs seconds (D6)"
-)
-_D2 = (
-    "D2 (partly fixed): readings at full scale are now skipped, but the knock's unclipped "
-    "edges still reach the estimator as tilt (6.4° peak, 2.7° 3-5 s later; 10.8°/9.6° before)"
+    "D1 (recovery fixed, band not): without data for 300 ms the step holds its set-points "
+    "and commands home after imu_timeout_s (0.2 s), so the platform tilts with the base; "
+    "the estimator restarted in motion is noisy at first (8-9° peak), levelled 3-5 s later"
 )
 _D3 = (
     "D3: hobby servos report no angle, so a stalled leg is invisible to the control step; "
     "only the slow outer PI reacts"
 )
-_D4 = (
-    "D4: at a lower tick rate the step's actuator model (delay counted in ticks) and the "
-    "gravity filter (D5) no longer match the mechanism"
-)
 _D5 = (
-    "D5 (partly fixed): the gravity filter now re-seats its low-pass states on a dt jump; "
-    "after a 100 ms timeout the platform is 1.8° off 3-5 s later (14° before), limit 1.5°"
-)
-_D6 = (
-    "D6: after the safe pose the restarted estimator starts from one accelerometer sample "
-    "(vehicle acceleration included) and converges with tau_acc = 3 s"
-)
-_D7 = (
-    "D7 (fixed in the failsafe; D6 remains): the safe pose is reached and control resumes, "
-    "but the restarted estimator starts from one accelerometer sample (3.3° at +3-5 s)"
-)
-_D8 = (
-    "D8 (partly fixed): a skipped sample's time is now carried to the next update, but a "
-    "burst's samples around the NaNs still disturb the filter (3.9° peak, band 3°)"
-)
-_D9 = (
-    "D9: single-sample gyro outliers inside the range pass the failsafe and the estimator "
-    "integrates them (no outlier rejection)"
+    "D5 (recovery fixed, band not): 130 ms without a sample (4 timed-out reads) hold the "
+    "last command while the base moves on, and the restarted estimate is off by the missed "
+    "motion at first: 4.4° peak, band 3°"
 )
 KNOWN_DEFECTS: dict[str, str] = {
-    "sim-nan-bursts": _D8,
-    "rig-spikes": _D9,
-    "sim-spikes": _D9,
     "sim-dropout-300ms": _D1,
     "sim-stuck-300ms": _D1,
-    "sim-saturation": _D2,
-    "rig-saturation": _D2,
     "sim-motor-jam": _D3,
     "rig-motor-jam": _D3,
     "sim-motor-load": _D3,
     "rig-motor-load": _D3,
-    "sim-overrun-sustained": _D4,
-    "rig-overrun-sustained": _D4,
     "rig-timeout-100ms": _D5,
-    "rig-nack-300ms": _D6,
-    "rig-stuck-300ms": _D6,
-    "rig-garbage-300ms": _D7,
 }
 
 

@@ -54,10 +54,10 @@ STALE_GAP_S = 0.05
 KEEP_S = 0.5
 # Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
 # |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
-# RMS per axis stays within it, < 0.3 % of its samples beyond even with DC motors) and for
+# RMS per axis leaves it on 0.3 % of samples with DC motors, none with servos) and for
 # ACC_CLIP_HOLD_S after a reading at full scale (twice the 4.9 ms delay of the default DLPF,
-# dlpf_cfg 3 [MPU-6000 RM 4.3]: the shock's tail is still in the filter's output).  The gyro
-# is used throughout.
+# dlpf_cfg 3 [MPU-6000/6050 register map, register 26]: the shock's tail is still in the
+# filter's output).  The gyro is used throughout.
 ACC_GATE_M_S2 = 0.3 * GRAVITY_M_S2
 ACC_CLIP_HOLD_S = 0.01
 
@@ -93,6 +93,13 @@ class ControlStep:
     used when no motor angles are measured (servos); with measured angles (DC motors
     with encoders) the mechanism tilt comes from them through the leg Jacobian;
     ``max_tilt_rad`` largest commanded mechanism tilt; ``heave_m`` operating heave (m).
+    Sample screening (docs/faults.md): ``acc_full_scale_m_s2``, ``gyro_full_scale_rad_s``
+    the configured ranges; ``stuck_ticks`` repeats that make a stuck sensor;
+    ``imu_timeout_s`` (s) without data before the home pose; ``jump_gyro_rad_s2`` the
+    largest believable gyro change per second (rad/s²); ``acc_gate_m_s2`` the band around
+    g outside which the accelerometer is held (m/s²), ``acc_clip_hold_s`` how long it is
+    held after a clipped reading (s); ``stale_gap_s`` (s) without data after which the
+    estimator restarts in motion.
     """
 
     __slots__ = (
@@ -589,10 +596,16 @@ class ControlStep:
         """The dt to give the estimator for this sample, or −1 to skip it.
 
         Skipped: NaN or inf, beyond any MPU-6050 range, at the configured full scale (a
-        clipped reading is no measurement), or the very same six values for
-        ``stuck_ticks`` ticks in a row (a stuck sensor: real noise never repeats).  The
-        time of skipped samples is carried over, so the estimator integrates the gyro over
-        the whole gap when data comes back.
+        clipped reading is no measurement), the very same six values for ``stuck_ticks``
+        ticks in a row (a stuck sensor: real noise never repeats), or a gyro jump beyond
+        ``jump_gyro_rad_s2`` times the time since the last reading, unless the sample
+        before was held (one tick: a spike is dropped, a real step believed one tick late).
+        The time of skipped samples is carried over, so the estimator integrates the gyro
+        over the whole gap when data comes back; after more than ``stale_gap_s`` the
+        estimator restarts in motion instead.  ``acc_clip_ok``: a sample whose only fault is
+        an accelerometer axis at full scale is passed on (the caller holds the
+        accelerometer, :meth:`step`); either way the |f| gate closes for
+        ``acc_clip_hold_s``.
         """
         acc = self.acc_full_scale
         gyr = self.gyro_full_scale
