@@ -15,6 +15,7 @@ import pytest
 from stewart_balance.analysis import bench, bench_peers
 from stewart_balance.analysis.bench import SPEC_KEYS, record_closed_loop
 from stewart_balance.config import Config
+from stewart_balance.control import flags as control_flags
 
 TICKS = 1500  # 3 s of the vehicle scenario at 500 Hz: the base moves several degrees
 
@@ -119,7 +120,10 @@ def test_peer_glue_step_computes_our_commands() -> None:
     calibration left out, say) shows as 1e-1 rad on the first tick.  Bounds: 1e-8 rad and
     1e-6 V (1e-7 of the 12 V range).  Voltages are compared until a PID first saturates:
     simple-pid keeps integrating while saturated and ours does not (conditional
-    integration), a designed difference, not rounding.
+    integration), a designed difference, not rounding.  Everything is compared until our
+    step first holds a sample (a gyro jump beyond the platform's angular acceleration: the
+    matched configuration's unfiltered PIDs make some) or sees a clipped reading: the glue
+    covers valid samples only.
     """
     cfg = bench_peers.matched_config()
     step, args, outputs = record_closed_loop(cfg, "dc_kalman", TICKS)
@@ -130,8 +134,13 @@ def test_peer_glue_step_computes_our_commands() -> None:
     compared = 0
     pid_saturated = False
     assert step.pids is not None
+    fs = step.acc_full_scale
     for k, a in enumerate(args):
+        if max(abs(a[0]), abs(a[1]), abs(a[2])) >= fs:
+            break
         ours = step.step(*a)
+        if step.flags & control_flags.HELD:
+            break
         theirs = glue.step(*a)
         assert ours == outputs[k]
         for i in range(3):  # set-points do not depend on the PIDs: checked on every tick

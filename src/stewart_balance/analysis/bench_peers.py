@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from stewart_balance.config import Config
 from stewart_balance.control import mechanism as _mechanism
-from stewart_balance.control.loop import LEVELLING_EXACT, ControlStep
+from stewart_balance.control.loop import GRAVITY_M_S2, LEVELLING_EXACT, ControlStep
 from stewart_balance.errors import UnreachablePoseError
 from stewart_balance.kinematics.geometry import Geometry
 
@@ -155,7 +155,9 @@ class PeerControlStep:
     PIDs and the TKJ Kalman estimator) so every parameter has the same value; only
     numbers are read from it.  ``kalman_deg``: TKJ's (Q_angle deg², Q_bias (deg/s)²/s,
     R deg²).  ``step()`` has ControlStep.step's signature and returns three voltages.
-    Scope: valid samples (no NaN / dt checks; ours does them) and |roll| < 90°.
+    Scope: valid samples (no NaN / dt checks, no outlier hold, no clipped readings; ours
+    does them) and |roll| < 90°.  Ours holds the accelerometer while |f| is far from g (the
+    knock gate, docs/faults.md): so does this, with the same band.
     """
 
     def __init__(self, ours: ControlStep, kalman_deg: tuple[float, float, float]) -> None:
@@ -219,6 +221,9 @@ class PeerControlStep:
         self.acc = [0.0, 0.0]
         self.integral = [0.0, 0.0]
         self.setpoints = (home, home, home)
+        g = GRAVITY_M_S2
+        self.acc_gate2 = (max(0.0, g - ours.acc_gate_m_s2) ** 2, (g + ours.acc_gate_m_s2) ** 2)
+        self.last_acc = (0.0, 0.0, g)
 
     def _kalman(self, roll_acc: float, pitch_acc: float, gx: float, gy: float, dt: float) -> Any:
         if not self.kf_started:
@@ -280,6 +285,10 @@ class PeerControlStep:
         motor_angles_rad: tuple[float, ...] | None,
         dt_s: float,
     ) -> tuple[float, float, float]:
+        if self.acc_gate2[0] < ax * ax + ay * ay + az * az < self.acc_gate2[1]:
+            self.last_acc = (ax, ay, az)
+        else:
+            ax, ay, az = self.last_acc
         roll, pitch = self._kalman(
             math.atan2(ay, az),
             math.atan2(-ax, math.hypot(ay, az)),
