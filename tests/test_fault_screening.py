@@ -376,3 +376,12 @@ def test_the_actuator_delay_is_kept_in_seconds_when_ticks_get_longer() -> None:
     assert abs(nominal - 0.018) < 1e-9  # s
     slow = _start_of_motion_s(DT, 0.005, 8)
     assert abs(slow - nominal) <= 0.005 + 1e-9, slow  # s
+
+
+def test_absurd_tick_lengths_neither_hang_nor_raise() -> None:
+    # A first tick of 5e-324 s makes every later tick "1e321 periods long": the low-pass
+    # redesigns instead of stepping through, the delay line fills once instead of looping.
+    step = control_step_from_config(CFG)
+    for dt in (5e-324, 0.5, 1e-300, 0.9, DT):
+        cmd = step.step(*LEVEL, None, dt)
+        assert all(math.isfinite(c) for c in cmd)

@@ -159,6 +159,8 @@ class MechanismEstimate:
         ring = self._ring
         n = len(ring)
         i = self._ring_i
+        if slots >= n:  # the whole line is this command now; no debt beyond it
+            slots = float(n) + slots % 1.0
         while slots >= 1.0:
             ring[i] = cmd
             i = (i + 1) % n

@@ -303,12 +303,12 @@ class GravityFilter:
             # bursts a second that froze it (docs/faults.md D8).  Clock jitter (n = 1)
             # keeps everything as it is; only a real change of rate (dt beyond
             # MAX_SUBSTEPS ticks or under half of one) redesigns and re-seats.
-            n = int(dt_s / self._dt_s + 0.5)
-            if n > self.MAX_SUBSTEPS or n < 1:
+            r = dt_s / self._dt_s  # (inf after an absurdly short first tick)
+            if not 0.5 <= r < self.MAX_SUBSTEPS + 0.5:
                 self._set_coefficients(dt_s)
                 self._seat()
-            elif n > 1:
-                self._hold_steps(ix, iy, iz, n - 1)
+            elif r >= 1.5:
+                self._hold_steps(ix, iy, iz, int(r + 0.5) - 1)
         b0, b1, a1, a2 = self._b0, self._b1, self._a1, self._a2
         vx = b0 * ix + self._s1x
         vy = b0 * iy + self._s1y
