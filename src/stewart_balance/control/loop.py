@@ -21,6 +21,7 @@ from stewart_balance.control.levelling import base_tilt_from_platform, mechanism
 from stewart_balance.control.mechanism import MechanismEstimate
 from stewart_balance.control.pid import Pid
 from stewart_balance.errors import UnreachablePoseError
+from stewart_balance.estimation.flags import ACC_REJECTED
 from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.kinematics.ik import motor_angles_and_yaw
 
@@ -42,6 +43,33 @@ ADAPT_PERIOD_S = 0.015  # s between two updates of the adaptive gain (8 ticks at
 _IDENTITY_3X3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 # Time constant of the base IMU's own gravity magnitude (remove_common_acceleration), s.
 BASE_GRAVITY_TAU_S = 10.0
+# How fast a real gyro reading can change (outlier screening, docs/faults.md D9): the
+# platform's angular acceleration.  The MG996R's stall torque on its output-side inertia
+# (0.92 N·m / 2e-3 kg·m², config/motor.py) gives the unloaded crank at most 460 rad/s²,
+# about half that in platform tilt; the largest change between two samples in any
+# fault-free scenario is 175 rad/s² (the 10° base step).  The DLPF's impulse response is
+# non-negative with unit DC gain, so its output never changes faster than its input: the
+# bound holds for the readings too.  A real change faster than this costs one held sample
+# (the next one is always accepted); a spike is dropped.  Accelerometer outliers need no
+# rule of their own: one large enough to matter leaves the |f| gate below or clips.
+JUMP_GYRO_RAD_S2 = 500.0
+# A gap in the data longer than STALE_GAP_S (a long read retry, skipped samples) leaves the
+# attitude stale: the gyro saw none of the motion in it (~3° after the 130 ms of a timed-out
+# read on the vehicle scenario).  The estimator then restarts in motion (restart_estimator)
+# with its current estimate counting as KEEP_S of data in the new mean: off by the missed
+# motion, but not unknown.  Not a tuned value: 0.25, 0.5 and 1 s left 0.81°, 1.07° and
+# 1.11° 3-5 s after that gap (docs/faults.md D5).  After a gap beyond imu_timeout_s (home
+# commanded) the estimate is forgotten.
+STALE_GAP_S = 0.05
+KEEP_S = 0.5
+# Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
+# |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
+# RMS per axis leaves it on 0.3 % of samples with DC motors, none with servos) and for
+# ACC_CLIP_HOLD_S after a reading at full scale (twice the 4.9 ms delay of the default DLPF,
+# dlpf_cfg 3 [MPU-6000/6050 register map, register 26]: the shock's tail is still in the
+# filter's output).  The gyro is used throughout.
+ACC_GATE_M_S2 = 0.3 * GRAVITY_M_S2
+ACC_CLIP_HOLD_S = 0.01
 
 
 def _plausible(ax: float, ay: float, az: float, gx: float, gy: float, gz: float) -> bool:
@@ -75,6 +103,13 @@ class ControlStep:
     used when no motor angles are measured (servos); with measured angles (DC motors
     with encoders) the mechanism tilt comes from them through the leg Jacobian;
     ``max_tilt_rad`` largest commanded mechanism tilt; ``heave_m`` operating heave (m).
+    Sample screening (docs/faults.md): ``acc_full_scale_m_s2``, ``gyro_full_scale_rad_s``
+    the configured ranges; ``stuck_ticks`` repeats that make a stuck sensor;
+    ``imu_timeout_s`` (s) without data before the home pose; ``jump_gyro_rad_s2`` the
+    largest believable gyro change per second (rad/s²); ``acc_gate_m_s2`` the band around
+    g outside which the accelerometer is held (m/s²), ``acc_clip_hold_s`` how long it is
+    held after a clipped reading (s); ``stale_gap_s`` (s) without data after which the
+    estimator restarts in motion.
     """
 
     __slots__ = (
@@ -139,9 +174,19 @@ class ControlStep:
         "gyro_full_scale",
         "stuck_ticks",
         "imu_timeout_s",
+        "stale_gap_s",
         "_gap_s",
         "_same_ticks",
         "_last_sample",
+        "jump_gyro_rad_s2",
+        "_jump_held",
+        "acc_gate_m_s2",
+        "acc_clip_hold_s",
+        "_acc_gate_lo2",
+        "_acc_gate_hi2",
+        "_acc_lo2",
+        "_acc_clip_left_s",
+        "_acc",
     )
 
     def __init__(
@@ -181,6 +226,10 @@ class ControlStep:
         gyro_full_scale_rad_s: float = PLAUSIBLE_GYRO_RAD_S,
         stuck_ticks: int = 50,
         imu_timeout_s: float = 0.2,
+        stale_gap_s: float = STALE_GAP_S,
+        jump_gyro_rad_s2: float = JUMP_GYRO_RAD_S2,
+        acc_gate_m_s2: float = ACC_GATE_M_S2,
+        acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
     ) -> None:
         self.geometry = geometry
         self.estimator = estimator
@@ -233,15 +282,29 @@ class ControlStep:
         self.gyro_full_scale = gyro_full_scale_rad_s
         self.stuck_ticks = stuck_ticks
         self.imu_timeout_s = imu_timeout_s
+        self.stale_gap_s = stale_gap_s
+        self.jump_gyro_rad_s2 = jump_gyro_rad_s2
+        self.acc_gate_m_s2 = acc_gate_m_s2
+        self.acc_clip_hold_s = acc_clip_hold_s
+        lo = max(0.0, GRAVITY_M_S2 - acc_gate_m_s2)
+        hi = GRAVITY_M_S2 + acc_gate_m_s2
+        self._acc_gate_lo2 = lo * lo
+        self._acc_gate_hi2 = hi * hi
         self.reset()
 
-    def reset(self) -> None:
-        """Back to home: level commands, zero integrals, PIDs restarted bumplessly."""
+    def reset(self, in_motion: bool = False) -> None:
+        """Back to home: level commands, zero integrals, PIDs restarted bumplessly.
+
+        ``in_motion``: the platform may be moving (a restart after the safe pose, not the
+        start after the rest calibration): the estimator keeps its learned bias and
+        starts from a mean of the coming samples (:meth:`restart_estimator`)."""
         home = self.geometry.home_motor_angle_rad
-        est = self.estimator
-        reset = getattr(est, "reset", None)
-        if reset is not None:
-            reset()
+        if in_motion:
+            self.restart_estimator()
+        else:
+            reset = getattr(self.estimator, "reset", None)
+            if reset is not None:
+                reset()
         self.est_roll = 0.0
         self.est_pitch = 0.0
         self.base_roll = 0.0
@@ -272,9 +335,30 @@ class ControlStep:
         self._gap_s = 0.0
         self._same_ticks = 0
         self._last_sample = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._jump_held = True  # nothing to compare the first sample with
+        self._acc_clip_left_s = 0.0
+        self._acc_lo2 = self._acc_gate_lo2  # the gate open (see step())
+        self._acc = (0.0, 0.0, GRAVITY_M_S2)
         base_reset = getattr(self.base_estimator, "reset", None)
         if base_reset is not None:
             base_reset()
+
+    def restart_estimator(self, keep_s: float = 0.0) -> None:
+        """Start the estimator afresh in motion: stale attitude forgotten, learned bias kept.
+
+        An estimator with ``restart()`` (the gravity filter, also inside the calibration
+        wrapper, whose own state is only its last output) starts from the mean of the
+        samples that follow, in which its current estimate counts as ``keep_s`` seconds
+        of data (0: forgotten); any other is ``reset()``.
+        """
+        est = self.estimator
+        restart = getattr(getattr(est, "inner", est), "restart", None)
+        if restart is not None:
+            restart(keep_s)
+            return
+        reset = getattr(est, "reset", None)
+        if reset is not None:
+            reset()
 
     def step(
         self,
@@ -294,12 +378,28 @@ class ControlStep:
             bad = 0 if _plausible(ax, ay, az, gx, gy, gz) else _flags.IMU_INVALID
             self.flags = _flags.HELD | bad
             return self.commands
-        dt_est = self._screen(ax, ay, az, gx, gy, gz, dt_s)
+        dt_est = self._screen(ax, ay, az, gx, gy, gz, dt_s, True)
         if dt_est < 0.0:
             return self._hold(motor_angles_rad, dt_s)
+        n2 = ax * ax + ay * ay + az * az
+        if self._acc_lo2 < n2 < self._acc_gate_hi2:
+            self._acc = (ax, ay, az)
+            acc_held = 0
+        else:
+            # A knock: its edges below full scale are no tilt.  The accelerometer is
+            # held at its last accepted reading, the gyro goes on (D2).  After a reading
+            # at full scale the gate stays closed (_acc_lo2 = inf) for acc_clip_hold_s.
+            left = self._acc_clip_left_s
+            if left > 0.0:
+                left -= dt_s
+                self._acc_clip_left_s = left
+                if left < 0.5 * dt_s:
+                    self._acc_lo2 = self._acc_gate_lo2
+            ax, ay, az = self._acc
+            acc_held = ACC_REJECTED
         roll, pitch = self.estimator.update(ax, ay, az, gx, gy, gz, dt_est)  # type: ignore[attr-defined]
         est_flags = getattr(self.estimator, "last_flags", 0) & _flags.ESTIMATOR_MASK
-        flags = est_flags
+        flags = est_flags | acc_held
         if est_flags & 7:  # the estimator skipped this sample itself
             flags |= _flags.IMU_INVALID
         self.est_roll = roll
@@ -319,14 +419,18 @@ class ControlStep:
             b_pitch = pitch - self.mech_pitch
         if self._started:
             # Filtered first and second differences of the inferred base tilt; the tilt
-            # itself enters the prediction unfiltered (no added lag).
-            a = dt_s / (self.base_rate_tau_s + dt_s)
-            rr = self.base_roll_rate + a * ((b_roll - self.base_roll) / dt_s - self.base_roll_rate)
-            pr = self.base_pitch_rate + a * (
-                (b_pitch - self.base_pitch) / dt_s - self.base_pitch_rate
+            # itself enters the prediction unfiltered (no added lag).  They are taken
+            # over the time since the last inferred base (dt_est: skipped samples
+            # included), not over one tick: after a gap the base moved for the whole gap.
+            a = dt_est / (self.base_rate_tau_s + dt_est)
+            rr = self.base_roll_rate + a * (
+                (b_roll - self.base_roll) / dt_est - self.base_roll_rate
             )
-            self.base_roll_acc += a * ((rr - self.base_roll_rate) / dt_s - self.base_roll_acc)
-            self.base_pitch_acc += a * ((pr - self.base_pitch_rate) / dt_s - self.base_pitch_acc)
+            pr = self.base_pitch_rate + a * (
+                (b_pitch - self.base_pitch) / dt_est - self.base_pitch_rate
+            )
+            self.base_roll_acc += a * ((rr - self.base_roll_rate) / dt_est - self.base_roll_acc)
+            self.base_pitch_acc += a * ((pr - self.base_pitch_rate) / dt_est - self.base_pitch_acc)
             self.base_roll_rate = rr
             self.base_pitch_rate = pr
         self.base_roll = b_roll
@@ -674,15 +778,29 @@ class ControlStep:
         return ax - x2, ay - y3, az - z3
 
     def _screen(
-        self, ax: float, ay: float, az: float, gx: float, gy: float, gz: float, dt_s: float
+        self,
+        ax: float,
+        ay: float,
+        az: float,
+        gx: float,
+        gy: float,
+        gz: float,
+        dt_s: float,
+        acc_clip_ok: bool = False,
     ) -> float:
         """The dt to give the estimator for this sample, or −1 to skip it.
 
         Skipped: NaN or inf, beyond any MPU-6050 range, at the configured full scale (a
-        clipped reading is no measurement), or the very same six values for
-        ``stuck_ticks`` ticks in a row (a stuck sensor: real noise never repeats).  The
-        time of skipped samples is carried over, so the estimator integrates the gyro over
-        the whole gap when data comes back.
+        clipped reading is no measurement), the very same six values for ``stuck_ticks``
+        ticks in a row (a stuck sensor: real noise never repeats), or a gyro jump beyond
+        ``jump_gyro_rad_s2`` times the time since the last reading, unless the sample
+        before was held (one tick: a spike is dropped, a real step believed one tick late).
+        The time of skipped samples is carried over, so the estimator integrates the gyro
+        over the whole gap when data comes back; after more than ``stale_gap_s`` the
+        estimator restarts in motion instead.  ``acc_clip_ok``: a sample whose only fault is
+        an accelerometer axis at full scale is passed on (the caller holds the
+        accelerometer, :meth:`step`); either way the |f| gate closes for
+        ``acc_clip_hold_s``.
         """
         acc = self.acc_full_scale
         gyr = self.gyro_full_scale
@@ -695,30 +813,53 @@ class ControlStep:
             and -gyr < gz < gyr
         )
         if ok:
-            last = self._last_sample
-            if (
-                ax == last[0]
-                and ay == last[1]
-                and az == last[2]
-                and gx == last[3]
-                and gy == last[4]
-                and gz == last[5]
-            ):
+            l0, l1, l2, l3, l4, l5 = self._last_sample
+            if ax == l0 and ay == l1 and az == l2 and gx == l3 and gy == l4 and gz == l5:
                 self._same_ticks += 1
+                self._jump_held = False
                 if self._same_ticks >= self.stuck_ticks:
                     ok = False
             else:
                 self._same_ticks = 0
                 self._last_sample = (ax, ay, az, gx, gy, gz)
+                if self._jump_held:
+                    # The sample after a held one is taken whatever it is: a real step
+                    # persists (this sample confirms it), after a spike it is back near
+                    # the one before; either way it is a measurement.
+                    self._jump_held = False
+                else:
+                    # A gyro jump from the last reading beyond what the platform can do
+                    # in the time between them (JUMP_GYRO_RAD_S2) is held for one tick:
+                    # a spike is then dropped, its time carried over.
+                    jg = self.jump_gyro_rad_s2 * (dt_s + self._gap_s)
+                    if not (-jg < gx - l3 < jg and -jg < gy - l4 < jg and -jg < gz - l5 < jg):
+                        self._jump_held = True
+                        ok = False
         if not ok:
-            self._gap_s += dt_s
-            return -1.0
+            clipped = ax >= acc or ax <= -acc or ay >= acc or ay <= -acc or az >= acc or az <= -acc
+            if clipped:  # a knock: the |f| gate closes for acc_clip_hold_s (step())
+                self._acc_clip_left_s = self.acc_clip_hold_s
+                self._acc_lo2 = math.inf
+            p = PLAUSIBLE_ACC_M_S2
+            if not (
+                clipped
+                and acc_clip_ok
+                and -p <= ax <= p
+                and -p <= ay <= p
+                and -p <= az <= p
+                and -gyr < gx < gyr
+                and -gyr < gy < gyr
+                and -gyr < gz < gyr
+            ):
+                self._gap_s += dt_s
+                return -1.0
+            # Only the accelerometer is clipped and the caller holds it (step()): the
+            # gyro of this sample is a measurement.
         dt = dt_s + self._gap_s
-        if self._gap_s > self.imu_timeout_s:
-            # After a long gap the estimate is stale: start it afresh from this sample.
-            reset = getattr(self.estimator, "reset", None)
-            if reset is not None:
-                reset()
+        if dt > self.stale_gap_s:
+            # After a long gap the estimate is stale (the gyro saw none of the motion in
+            # it): start it afresh from this sample, in motion.
+            self.restart_estimator(KEEP_S if self._gap_s <= self.imu_timeout_s else 0.0)
             self._started = False
             dt = dt_s
         self._gap_s = 0.0
