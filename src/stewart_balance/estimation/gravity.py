@@ -250,13 +250,15 @@ class GravityFilter:
         alz = self._alz + ar * (az - self._alz)
         self._glx, self._gly, self._glz = glx, gly, glz
         self._alx, self._aly, self._alz = alx, aly, alz
-        dg = (gx - glx) ** 2 + (gy - gly) ** 2 + (gz - glz) ** 2
-        da = (ax - alx) ** 2 + (ay - aly) ** 2 + (az - alz) ** 2
-        if dg < self.rest_gyro_rad_s**2 and da < self.rest_acc_m_s2**2:
-            self.rest_time_s += dt_s
-        else:
-            self.rest_time_s = 0.0
-        at_rest = self.rest_time_s >= self.rest_min_s
+        # Squares as products (x*x is exact-rounded like x**2, and cheaper per tick).
+        ex, ey, ez = gx - glx, gy - gly, gz - glz
+        dg = ex * ex + ey * ey + ez * ez
+        ex, ey, ez = ax - alx, ay - aly, az - alz
+        da = ex * ex + ey * ey + ez * ez
+        rg, ra = self.rest_gyro_rad_s, self.rest_acc_m_s2
+        rest_time = self.rest_time_s + dt_s if dg < rg * rg and da < ra * ra else 0.0
+        self.rest_time_s = rest_time
+        at_rest = rest_time >= self.rest_min_s
         self.at_rest = at_rest
         bx, by, bz = self.bias_x_rad_s, self.bias_y_rad_s, self.bias_z_rad_s
         if at_rest:
@@ -345,7 +347,19 @@ class GravityFilter:
         self.bias_x_rad_s = m if bx > m else (-m if bx < -m else bx)
         self.bias_y_rad_s = m if by > m else (-m if by < -m else by)
         self.bias_z_rad_s = m if bz > m else (-m if bz < -m else bz)
-        return self._output(flags)
+        # _output(flags) inlined for the every-tick path: v rotated back by q*, eqs. (3)-(4)
+        tx = 2.0 * (-qy * vz + qz * vy)
+        ty = 2.0 * (-qz * vx + qx * vz)
+        tz = 2.0 * (-qx * vy + qy * vx)
+        ux = vx + qw * tx - qy * tz + qz * ty
+        uy = vy + qw * ty - qz * tx + qx * tz
+        uz = vz + qw * tz - qx * ty + qy * tx
+        roll = math.atan2(uy, uz)
+        pitch = math.atan2(-ux, math.sqrt(uy * uy + uz * uz))
+        self.roll_rad = roll
+        self.pitch_rad = pitch
+        self.last_flags = flags
+        return roll, pitch
 
     def _hold_steps(self, ix: float, iy: float, iz: float, n: int) -> None:
         """``n`` low-pass steps at the filter's own dt with the input (m/s², in I) held."""
