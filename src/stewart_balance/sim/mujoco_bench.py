@@ -68,7 +68,10 @@ def time_breakdown(periods: int = 1500, repeats: int = 5) -> dict[str, float]:
 
     advance_us = min(run_plant() for _ in range(repeats))
     real_step = mujoco.mj_step
-    with mock.patch.object(mujoco, "mj_step", lambda m, d: None):
+    def no_physics(m: Any, d: Any) -> None:
+        d.time += m.opt.timestep  # what the plant's divergence check looks at
+
+    with mock.patch.object(mujoco, "mj_step", no_physics):
         python_us = min(run_plant() for _ in range(repeats))
     steps = max(1, round(dt / cfg.plant.physics_step_s))
     # Bare physics: the same number of steps on the same model, motors holding still.
