@@ -7,10 +7,14 @@ Each case injects one fault (stewart_balance.analysis.faults) into the `vehicle`
   ends, and 3-5 s after the end it is back within the fault-free run's maximum plus
   RECOVERED_MARGIN_DEG (the same place, the same seed: the yardstick is measured, not
   assumed);
-- safe pose (emulated rig only, the runtime failsafe): all three cranks within
-  SAFE_TOL_DEG of home no later than detection + failsafe_hold_s + SERVO_TRAVEL_S after
-  the onset and until the fault ends; control resumes within failsafe_recover_s + 2
-  ticks of the fault's end; 3-5 s after the end the platform is within BAND_DEG;
+- safe pose: all three cranks within SAFE_TOL_DEG of home no later than detection +
+  the hold + SERVO_TRAVEL_S after the onset and until the fault ends; control resumes
+  within the recovery time + 2 ticks of the fault's end; 3-5 s after the end the platform
+  is within BAND_DEG.  On the rig the runtime failsafe holds for failsafe_hold_s and
+  recovers after failsafe_recover_s of good samples; in the simulator the control step
+  alone commands home after imu_timeout_s without a usable sample (its SAFE_POSE flag)
+  and resumes on the first good one.  A 300 ms blackout is a safe-pose case in both
+  places: no controller can ride out 300 ms without data on a moving base;
 - stop (servo board lost): the run asks to stop within max(failsafe_hold_s, 5 ticks) +
   2 ticks of the loss.
 
@@ -39,6 +43,7 @@ import pytest
 
 from stewart_balance.analysis import faults as fm
 from stewart_balance.config import Config
+from stewart_balance.control.flags import SAFE_POSE as SAFE_POSE_FLAG
 from stewart_balance.errors import ConfigError
 from stewart_balance.runtime.loop import STATE_CODES
 from stewart_balance.sim.results import LOG_COLUMNS
@@ -123,7 +128,7 @@ CASES = [
         "sim-dropout-300ms",
         "IMU dropout 300 ms",
         SIM,
-        "ride",
+        "safe",
         lambda _seed: {"sensor_faults": [fm.Dropout(ONSET_S, 0.3)]},
         0.3,
     ),
@@ -140,9 +145,11 @@ CASES = [
         "sim-stuck-300ms",
         "stuck values 300 ms (output frozen)",
         SIM,
-        "ride",
+        "safe",
         lambda _seed: {"sensor_faults": [fm.Stuck(ONSET_S, 0.3)]},
         0.3,
+        # detect_s 0: once the step recognises a frozen sensor it counts the repeats as
+        # time without data, so its timeout runs from the onset
     ),
     Case(
         "sim-spikes",
@@ -300,11 +307,6 @@ CASES = [
 # Cases that miss their stated behaviour, with the cause this matrix found (docs/faults.md).
 # Fixed and no longer listed: D2 (knocks), D4 (overruns), D6 and D7 (restart after the
 # safe pose), D8 (NaN bursts), D9 (spikes); docs/faults.md says how and what was measured.
-_D1 = (
-    "D1 (recovery fixed, band not): without data for 300 ms the step holds its set-points "
-    "and commands home after imu_timeout_s (0.2 s), so the platform tilts with the base; "
-    "the estimator restarted in motion is noisy at first (8-9° peak), levelled 3-5 s later"
-)
 _D3 = (
     "D3: hobby servos report no angle, so a stalled leg is invisible to the control step; "
     "only the slow outer PI reacts"
@@ -315,8 +317,6 @@ _D5 = (
     "motion at first: 4.4° peak, band 3°"
 )
 KNOWN_DEFECTS: dict[str, str] = {
-    "sim-dropout-300ms": _D1,
-    "sim-stuck-300ms": _D1,
     "sim-motor-jam": _D3,
     "rig-motor-jam": _D3,
     "sim-motor-load": _D3,
@@ -354,6 +354,7 @@ class Run:
         state: np.ndarray | None,
         summary: dict[str, Any] | None,
         fault: np.ndarray | None = None,
+        flags: np.ndarray | None = None,
     ) -> None:
         self.time_s = time_s
         self.tilt = tilt
@@ -362,6 +363,7 @@ class Run:
         self.state = state
         self.summary = summary
         self.fault = fault
+        self.flags = flags  # the control step's flags (simulator)
 
 
 def run_case(case: Case | None, where: str, out_dir: Path, pattern_seed: int = 0) -> Run:
@@ -384,7 +386,8 @@ def run_case(case: Case | None, where: str, out_dir: Path, pattern_seed: int = 0
         [sig[f"motor_angle_rad_{i}"] for i in range(3)],
         state,
         summary,
-        sig.get("fault") if where == RIG else None,
+        sig.get("fault") if where == RIG else sig.get("fault_active"),
+        sig["flags"] if where == SIM else None,
     )
 
 
@@ -407,8 +410,7 @@ def judge(case: Case, run: Run, fault_free_max_deg: float) -> Outcome:
             if safe:
                 out.parts.append("went to the safe pose")
     elif case.expect == "safe":
-        assert run.state is not None
-        budget = case.detect_s + RT.failsafe_hold_s + SERVO_TRAVEL_S
+        budget = safe_budget_s(case)
         home = fm.time_to_pose(
             t, run.angles, (HOME_RAD,) * 3, ONSET_S, end, math.radians(SAFE_TOL_DEG)
         )
@@ -421,8 +423,13 @@ def judge(case: Case, run: Run, fault_free_max_deg: float) -> Outcome:
         assert run.fault is not None
         good = np.flatnonzero((t >= end) & (run.fault == 0))
         t_good = float(t[good[0]]) if good.size else math.inf
-        back = np.flatnonzero((t >= t_good) & (run.state == STATE_CODES["run"]))
-        resume_limit = RT.failsafe_recover_s + 2 * DT
+        if run.state is not None:  # the rig: the failsafe's state
+            controlling = run.state == STATE_CODES["run"]
+        else:  # the simulator: the control step stops commanding home
+            assert run.flags is not None
+            controlling = (run.flags.astype(np.int64) & SAFE_POSE_FLAG) == 0
+        back = np.flatnonzero((t >= t_good) & controlling)
+        resume_limit = resume_limit_s(case)
         resumed = None if back.size == 0 else float(t[back[0]] - t_good)
         out.checks["resumes"] = resumed is not None and resumed <= resume_limit + 1e-9
         out.parts.append(
@@ -462,14 +469,28 @@ EXPECT_TEXT = {
 }
 
 
+def safe_budget_s(case: Case) -> float:
+    """Onset to all cranks home: detection, then the hold before the safe pose (the rig's
+    failsafe_hold_s; in the simulator the control step's own imu_timeout_s), then the
+    servo travel."""
+    hold = RT.failsafe_hold_s if case.where == RIG else CFG.controller.imu_timeout_s
+    return case.detect_s + hold + SERVO_TRAVEL_S
+
+
+def resume_limit_s(case: Case) -> float:
+    """First good sample to control again: the rig's failsafe waits failsafe_recover_s of
+    good samples; the control step resumes on the first one (2 ticks allowed)."""
+    return (RT.failsafe_recover_s if case.where == RIG else 0.0) + 2 * DT
+
+
 def expected_text(case: Case) -> str:
     return (
         EXPECT_TEXT[case.expect].format(
             band=BAND_DEG,
             margin=RECOVERED_MARGIN_DEG,
             tol=SAFE_TOL_DEG,
-            budget=case.detect_s + RT.failsafe_hold_s + SERVO_TRAVEL_S,
-            recover=RT.failsafe_recover_s + 2 * DT,
+            budget=safe_budget_s(case),
+            recover=resume_limit_s(case),
             stop=max(RT.failsafe_hold_s, 5 * DT) + 2 * DT,
         )
         + "; commands finite, within the servo travel"

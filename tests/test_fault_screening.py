@@ -385,3 +385,21 @@ def test_absurd_tick_lengths_neither_hang_nor_raise() -> None:
     for dt in (5e-324, 0.5, 1e-300, 0.9, DT):
         cmd = step.step(*LEVEL, None, dt)
         assert all(math.isfinite(c) for c in cmd)
+
+
+def test_a_stuck_sensor_times_out_from_its_last_real_reading() -> None:
+    """Frozen output: the step recognises it after ``stuck_ticks`` repeats, and then counts
+    those repeats as time without data, so the home pose (SAFE_POSE) comes
+    ``imu_timeout_s`` after the last real reading, not ``stuck_ticks`` later.  (Before,
+    a 300 ms stuck sensor was over before the step commanded home: docs/faults.md, D1.)"""
+    step, _ = make_step()
+    frozen = (0.01, -0.02, G, 0.001, 0.002, -0.003)
+    flags = feed(step, [frozen] * 200)  # the first is a real reading, then 199 repeats
+    home = [k for k, f in enumerate(flags) if f & cflags.SAFE_POSE]
+    assert home, "a frozen sensor never led to the home pose"
+    # Time without data after tick k is k·DT; the timeout fires on the first tick beyond it
+    # (one tick either way: the float sum of 100 × 2 ms lands on either side of 0.2 s).
+    # Counted from the recognition instead it would be tick stuck_ticks + 100 = 150.
+    want = round(step.imu_timeout_s / DT)
+    assert want <= home[0] <= want + 1, (home[0], want)  # ticks
+    assert step.stuck_ticks * DT < step.imu_timeout_s  # the case the test is about

@@ -177,6 +177,7 @@ class ControlStep:
         "stale_gap_s",
         "_gap_s",
         "_same_ticks",
+        "_same_s",
         "_last_sample",
         "jump_gyro_rad_s2",
         "_jump_held",
@@ -334,6 +335,7 @@ class ControlStep:
         self._blend_pitch = 0.0
         self._gap_s = 0.0
         self._same_ticks = 0
+        self._same_s = 0.0
         self._last_sample = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._jump_held = True  # nothing to compare the first sample with
         self._acc_clip_left_s = 0.0
@@ -816,11 +818,18 @@ class ControlStep:
             l0, l1, l2, l3, l4, l5 = self._last_sample
             if ax == l0 and ay == l1 and az == l2 and gx == l3 and gy == l4 and gz == l5:
                 self._same_ticks += 1
+                self._same_s += dt_s
                 self._jump_held = False
                 if self._same_ticks >= self.stuck_ticks:
+                    if self._same_ticks == self.stuck_ticks:
+                        # The repeats taken before it was recognised were the stuck
+                        # sensor too: their time counts as time without data, so the
+                        # timeout to home runs from the last real reading.
+                        self._gap_s += self._same_s - dt_s
                     ok = False
             else:
                 self._same_ticks = 0
+                self._same_s = 0.0
                 self._last_sample = (ax, ay, az, gx, gy, gz)
                 if self._jump_held:
                     # The sample after a held one is taken whatever it is: a real step

@@ -68,6 +68,7 @@ def time_breakdown(periods: int = 1500, repeats: int = 5) -> dict[str, float]:
 
     advance_us = min(run_plant() for _ in range(repeats))
     real_step = mujoco.mj_step
+
     def no_physics(m: Any, d: Any) -> None:
         d.time += m.opt.timestep  # what the plant's divergence check looks at
 
