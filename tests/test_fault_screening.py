@@ -403,3 +403,30 @@ def test_a_stuck_sensor_times_out_from_its_last_real_reading() -> None:
     want = round(step.imu_timeout_s / DT)
     assert want <= home[0] <= want + 1, (home[0], want)  # ticks
     assert step.stuck_ticks * DT < step.imu_timeout_s  # the case the test is about
+
+
+def test_the_screening_limits_come_from_the_config() -> None:
+    """[controller] jump_gyro_rad_s2, acc_gate_m_s2, acc_clip_hold_s and stale_gap_s reach
+    the step built from the config, and act: with a 10 rad/s² jump limit a 0.1 rad/s gyro
+    step (50 rad/s² at 500 Hz) is held for one tick, which the default 500 rad/s² passes."""
+    from stewart_balance.config import config_from_mapping
+    from stewart_balance.errors import ConfigError
+
+    table = {"jump_gyro_rad_s2": 10.0, "acc_gate_m_s2": 1.5, "acc_clip_hold_s": 0.02}
+    cfg = config_from_mapping({"controller": {**table, "stale_gap_s": 0.08}})
+    step = control_step_from_config(cfg)
+    assert step.jump_gyro_rad_s2 == 10.0 and step.acc_gate_m_s2 == 1.5
+    assert step.acc_clip_hold_s == 0.02 and step.stale_gap_s == 0.08
+    for limit, held in ((10.0, True), (500.0, False)):
+        s = control_step_from_config(
+            config_from_mapping({"controller": {"jump_gyro_rad_s2": limit}})
+        )
+        for sample in [LEVEL] * 5 + [with_gyro_x(LEVEL, 0.1)]:
+            s.step(*sample, None, DT)
+        assert bool(s.flags & cflags.IMU_INVALID) is held, limit
+    try:
+        config_from_mapping({"controller": {"jump_gyro_rad_s2": 0.0}})
+    except ConfigError as exc:
+        assert "jump_gyro_rad_s2" in str(exc)
+    else:
+        raise AssertionError("a zero jump limit was accepted")

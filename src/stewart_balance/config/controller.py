@@ -120,6 +120,37 @@ class ControllerConfig:
         low_open=True,
         high=10.0,
     )
+    # Sample screening of the control step (docs/faults.md gives each bound's source).
+    jump_gyro_rad_s2: float = setting(
+        500.0,
+        "A gyro reading that jumps from the last one by more than this times the time between "
+        "them is held for one tick (a spike is dropped, a real step believed one tick late); "
+        "the MG996R's stall torque on its inertia allows about 460 rad/s², rad/s².",
+        low=0.0,
+        low_open=True,
+    )
+    acc_gate_m_s2: float = setting(
+        2.941995,
+        "The accelerometer is held at its last accepted reading while |specific force| is "
+        "further than this from g (0.3 g: a knock, not tilt; the gyro is still used), m/s².",
+        low=0.0,
+        low_open=True,
+    )
+    acc_clip_hold_s: float = setting(
+        0.01,
+        "After a reading at full scale the accelerometer stays held this long (twice the "
+        "default DLPF's 4.9 ms delay: the shock is still in the filter's output), s.",
+        low=0.0,
+        high=1.0,
+    )
+    stale_gap_s: float = setting(
+        0.05,
+        "After a gap without data longer than this the estimator restarts in motion, its "
+        "old estimate counted as 0.5 s of data (the gyro saw none of the gap's motion), s.",
+        low=0.0,
+        low_open=True,
+        high=10.0,
+    )
     max_tilt_command_deg: float = setting(
         25.0, "Largest mechanism tilt the set-point may ask for, degrees.", low=0.0, high=60.0
     )

@@ -110,4 +110,8 @@ def control_step_from_config(
         gyro_full_scale_rad_s=math.radians(cfg.sensor.gyro_range_dps) * (1.0 - 2.0 / 32768.0),
         stuck_ticks=max(2, round(c.stuck_window_s * c.rate_hz)),
         imu_timeout_s=c.imu_timeout_s,
+        stale_gap_s=c.stale_gap_s,
+        jump_gyro_rad_s2=c.jump_gyro_rad_s2,
+        acc_gate_m_s2=c.acc_gate_m_s2,
+        acc_clip_hold_s=c.acc_clip_hold_s,
     )
