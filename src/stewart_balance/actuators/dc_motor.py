@@ -117,10 +117,8 @@ class DcMotor(Shaft):
         self.efficiency = efficiency
         self.supply_v = supply_v
         self.encoder_cpr = encoder_cpr
-        self.angle_min_rad = angle_min_rad
-        self.angle_max_rad = angle_max_rad
         n = gear_ratio
-        self.inertia_kgm2 = n * n * rotor_inertia_kgm2
+        super().__init__(n * n * rotor_inertia_kgm2, angle_min_rad, angle_max_rad)
         self._viscous_out = efficiency * n * n * viscous_nms_rad
         self._coulomb_out = efficiency * n * coulomb_nm
         self._k_tau = efficiency * n * kt_nm_a
@@ -131,13 +129,8 @@ class DcMotor(Shaft):
         self._cache_decay = 1.0
         self._cache_avg = 1.0
         self._cache_slope = 0.0
-        self.angle_rad = 0.0
-        self.speed_rad_s = 0.0
         self.current_a = 0.0
         self.encoder_angle_rad = 0.0
-        self.last_torque_nm = 0.0
-        self.saturated = False
-        self._slope = 0.0
         self._voltage = 0.0
 
     @property
@@ -157,15 +150,9 @@ class DcMotor(Shaft):
 
     def reset(self, angle_rad: float = 0.0) -> None:
         """At rest at ``angle_rad`` with no current and zero voltage held."""
-        a = min(max(angle_rad, self.angle_min_rad), self.angle_max_rad)
-        if a - a != 0.0:
-            a = 0.0
-        self.angle_rad = a
-        self.speed_rad_s = 0.0
+        a = self.rest_at(angle_rad)
         self.current_a = 0.0
         self.encoder_angle_rad = self._rad_per_count * math.floor(a * self._counts_per_rad)
-        self.last_torque_nm = 0.0
-        self.saturated = False
         self._slope = 0.0
         self._voltage = 0.0
 
@@ -232,12 +219,6 @@ class DcMotor(Shaft):
         """
         if not dt_s > 0.0:
             return self.angle_rad
-        th, w, tau_mean, sat = self.integrate_shaft(
-            command, dt_s, load_torque_nm, self._viscous_out, self._coulomb_out
-        )
-        self.angle_rad = th
-        self.speed_rad_s = w
+        th = self.step_shaft(command, dt_s, load_torque_nm, self._viscous_out, self._coulomb_out)
         self.encoder_angle_rad = self._rad_per_count * math.floor(th * self._counts_per_rad)
-        self.last_torque_nm = tau_mean
-        self.saturated = sat
         return th

@@ -110,9 +110,7 @@ class ServoMotor(Shaft):
         self.frame_phase_s = frame_phase_s
         self.dead_band_rad = dead_band_rad
         self.proportional_band_rad = proportional_band_rad
-        self.angle_min_rad = angle_min_rad
-        self.angle_max_rad = angle_max_rad
-        self.inertia_kgm2 = inertia_kgm2
+        super().__init__(inertia_kgm2, angle_min_rad, angle_max_rad)
         self.viscous_nms_rad = viscous_nms_rad
         self.coulomb_nm = coulomb_nm
         self.command_resolution_rad = command_resolution_rad
@@ -124,11 +122,7 @@ class ServoMotor(Shaft):
             tau0 * no_load_speed_rad_s
         )
         self._kp = 1.0 / proportional_band_rad
-        self.angle_rad = 0.0
-        self.speed_rad_s = 0.0
-        self.last_torque_nm = 0.0
         self.latched_command_rad = 0.0
-        self.saturated = False
         self._slope = -tau0 * self._inv_w0
         self._to_frame_s = frame_phase_s
 
@@ -144,14 +138,7 @@ class ServoMotor(Shaft):
 
     def reset(self, angle_rad: float = 0.0) -> None:
         """At rest at ``angle_rad`` (clamped to the travel), holding that angle as command."""
-        a = min(max(angle_rad, self.angle_min_rad), self.angle_max_rad)
-        if a - a != 0.0:
-            a = 0.0
-        self.angle_rad = a
-        self.speed_rad_s = 0.0
-        self.last_torque_nm = 0.0
-        self.latched_command_rad = a
-        self.saturated = False
+        self.latched_command_rad = self.rest_at(angle_rad)
         self._slope = -self._tau0 * self._inv_w0
         self._to_frame_s = self.frame_phase_s
 
@@ -223,13 +210,4 @@ class ServoMotor(Shaft):
         speed-linear part) speed update, stiction when at rest, and hard end stops at the
         travel limits.  ``last_torque_nm`` is the mean motor torque over the call.
         """
-        if not dt_s > 0.0:
-            return self.angle_rad
-        th, w, tau_mean, sat = self.integrate_shaft(
-            command, dt_s, load_torque_nm, self.viscous_nms_rad, self.coulomb_nm
-        )
-        self.angle_rad = th
-        self.speed_rad_s = w
-        self.last_torque_nm = tau_mean
-        self.saturated = sat
-        return th
+        return self.step_shaft(command, dt_s, load_torque_nm, self.viscous_nms_rad, self.coulomb_nm)

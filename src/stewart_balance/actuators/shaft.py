@@ -42,23 +42,36 @@ class Shaft:
         """Motor torque at the output shaft (N·m) over the next ``dt_s``; see subclasses."""
         raise NotImplementedError
 
-    def integrate_shaft(
+    def rest_at(self, angle_rad: float) -> float:
+        """The shaft at rest at ``angle_rad`` clamped to the travel (NaN: 0); returns it."""
+        a = min(max(angle_rad, self.angle_min_rad), self.angle_max_rad)
+        if a - a != 0.0:
+            a = 0.0
+        self.angle_rad = a
+        self.speed_rad_s = 0.0
+        self.last_torque_nm = 0.0
+        self.saturated = False
+        return a
+
+    def step_shaft(
         self,
         command: float,
         dt_s: float,
         load_torque_nm: float,
         viscous_nms_rad: float,
         coulomb_nm: float,
-    ) -> tuple[float, float, float, bool]:
+    ) -> float:
         """Advance the output shaft by ``dt_s`` under the motor's own ``torque_nm``.
 
         Integrates J·dω/dt = τ_motor + τ_load − b·ω − τc·sgn ω in sub-steps of at most
         MAX_SUBSTEP_S, with an exponential Euler speed update (exact for the torque's linear
         speed dependence, ``_slope``), stiction at rest and hard end stops at
-        ``angle_min_rad`` / ``angle_max_rad``.  A non-finite load counts as none.
-        Returns (angle rad, speed rad/s, mean motor torque N·m, any limit active); the caller
-        stores them.  ``dt_s`` must be > 0.
+        ``angle_min_rad`` / ``angle_max_rad``.  A non-finite load counts as none.  Stores
+        the angle, speed, mean motor torque (``last_torque_nm``) and whether a limit was
+        active (``saturated``); returns the new angle (rad).  ``dt_s`` <= 0 changes nothing.
         """
+        if not dt_s > 0.0:
+            return self.angle_rad
         load = load_torque_nm if load_torque_nm - load_torque_nm == 0.0 else 0.0
         n = 1 if dt_s <= MAX_SUBSTEP_S else math.ceil(dt_s / MAX_SUBSTEP_S - 1e-9)
         h = dt_s / n
@@ -100,4 +113,8 @@ class Shaft:
                 if w_new < 0.0:
                     w_new = 0.0
             w = w_new
-        return th, w, tau_sum / n, sat
+        self.angle_rad = th
+        self.speed_rad_s = w
+        self.last_torque_nm = tau_sum / n
+        self.saturated = sat
+        return th
