@@ -4,12 +4,12 @@ The compiled build is only worth its speed if its figures are the same figures: 
 compiles the same source to C, with IEEE doubles in the same order of operations, so the
 simulator's log must be identical byte for byte, not merely close.  The test compiles
 setup.py's module list from a copy of src/ with the mypyc of the dev environment (cached
-under build/ by a digest of the sources, so only the first run after a change pays the
+under build/ by tasks.py's digest of the sources, so only the first run after a change pays the
 ~1 min compile) and runs the same short simulations in two fresh interpreters.
 """
 
 import ast
-import hashlib
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -62,14 +62,20 @@ def _compiled_modules() -> list[str]:
     return _setup_list("COMPILED_MODULES")
 
 
-def _build(tmp_root: Path) -> Path:
+def _source_digest() -> str:
+    """tasks.py's digest of what a build compiles (src/, setup.py's list, pyproject.toml)."""
+    spec = importlib.util.spec_from_file_location("tasks", ROOT / "tasks.py")
+    assert spec is not None and spec.loader is not None
+    tasks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tasks)
+    digest: str = tasks._source_digest()
+    return digest
+
+
+def _build() -> Path:
     """A copy of src/stewart_balance with the compiled modules built in place."""
     modules = _compiled_modules()
-    h = hashlib.sha256()
-    for f in sorted((ROOT / "src").rglob("*.py")):
-        h.update(str(f.relative_to(ROOT)).encode() + b"\0" + f.read_bytes())
-    h.update(repr(modules).encode())
-    tree = ROOT / "build" / "compiled-test" / h.hexdigest()[:16]
+    tree = ROOT / "build" / "compiled-test" / _source_digest()[:16]
     if (tree / ".complete").exists():
         return tree
     if tree.parent.exists():  # builds of older sources are of no further use
@@ -110,7 +116,7 @@ def _run(path_entry: Path, out: Path) -> str:
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler: mypyc cannot build")
 def test_compiled_core_reproduces_the_pure_python_logs_byte_for_byte(tmp_path: Path) -> None:
-    tree = _build(tmp_path)
+    tree = _build()
     for module in _compiled_modules():
         stem = Path(module).with_suffix("")
         built = list((tree / stem.relative_to("src")).parent.glob(f"{stem.name}.*.so"))
