@@ -23,6 +23,7 @@ def test_run_dry_run_json_summary(tmp_path: Path, capsys: pytest.CaptureFixture[
     for key in ("ticks", "overruns", "max_tick_us", "faults", "final_state"):
         assert key in out
     assert out["final_state"] == "completed" and out["faults"] == {}
+    assert out["realtime"]["policy"] == "normal"  # [runtime] realtime_priority is off by default
     assert out["ticks"] == round(1.5 * 500) + round(0.5 * 500)
     assert json.loads((tmp_path / "summary.json").read_text())["ticks"] == out["ticks"]
     # level-hold: the platform stays level to within 1° (sim reaches ~0.2°)
@@ -33,6 +34,7 @@ def test_run_text_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert main(["run", "--dry-run", "--duration-s", "0.5", "--output", str(tmp_path)]) == 0
     text = capsys.readouterr().out
     assert "completed" in text and "faults" in text and "overruns" in text
+    assert "normal priority" in text
 
 
 def test_run_on_missing_hardware_is_a_clean_error(

@@ -102,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
         args.seed,
         base_calibration=base_cal,
     )
+    for part, why in summary["realtime"]["refused"].items():
+        warn(f"real-time set-up: {part} refused ({why}); the loop ran without it")
     if args.json:
         print_json(summary)
         return 0
@@ -118,5 +120,10 @@ def run(args: argparse.Namespace) -> int:
             f"  base IMU             {base['state']}, two-IMU ticks {base['two_imu_ticks']}, "
             f"single-IMU fallback ticks {base['fallback_ticks']}"
         )
+    rt = summary["realtime"]
+    where = f", CPU {rt['cpu']}" if rt["cpu"] is not None else ""
+    locked = ", memory locked" if rt["memory_locked"] else ""
+    policy = f"{rt['policy']} {rt['priority']}" if rt["priority"] else "normal priority"
+    print(f"  scheduling           {policy}{where}{locked}")
     print(f"log: {summary['log']}")
     return 0

@@ -175,6 +175,21 @@ class RuntimeConfig:
         low=0.01,
         high=1.0,
     )
+    realtime_priority: int = setting(
+        0,
+        "SCHED_FIFO priority of the loop, 1..99 (e.g. 50); with it the memory is locked and "
+        "the start-up heap frozen (runtime/realtime.py).  Needs root or CAP_SYS_NICE; if "
+        "refused, the loop runs at normal priority and summary.json says so.  0 = off.",
+        low=0,
+        high=99,
+    )
+    realtime_cpu: int = setting(
+        -1,
+        "CPU to pin the loop to when realtime_priority is set (e.g. 3, with isolcpus=3 on "
+        "the kernel command line); -1 = any.",
+        low=-1,
+        high=1023,
+    )
 
     def check(self, prefix: str) -> None:
         """Cross-field rules: distinct devices and channels, signs ±1, ordered pulse limits."""

@@ -49,6 +49,7 @@ from stewart_balance.runtime.loop import (
 )
 from stewart_balance.runtime.mpu6050 import ImuReadError, Mpu6050
 from stewart_balance.runtime.pca9685 import Pca9685Servos, channels_from_config
+from stewart_balance.runtime.realtime import enter_realtime
 from stewart_balance.sim.scenarios import DEFAULT_DURATION_S
 
 # A dry run with no --duration-s runs the scenario's default length.
@@ -308,6 +309,8 @@ def run_session(
                 coast_rate_fade_s=cfg.runtime.coast_rate_fade_s,
                 fifo_catch_up=cfg.runtime.imu_fifo,
             )
+            # Last, once everything the loop needs is built (and can be locked in memory).
+            realtime = enter_realtime(cfg.runtime.realtime_priority, cfg.runtime.realtime_cpu)
         except BaseException:
             servos.close()  # outputs off whatever failed before the loop took over
             raise
@@ -320,6 +323,7 @@ def run_session(
     finally:
         bus.close()
     summary["dry_run"] = dry_run
+    summary["realtime"] = realtime
     summary["scenario"] = scenario if dry_run else None
     summary["log"] = str(output_dir / "log.csv")
     summary["log_rows"] = log.rows
