@@ -171,3 +171,46 @@ def test_numpy_ik_matches_ours() -> None:
 def test_variant_config_rejects_unknown() -> None:
     with pytest.raises(ValueError, match="unknown variant"):
         bench.variant_config(Config(), "nope")
+
+
+class _FakeClock:
+    """perf_counter_ns and sleep on a counter: every timed call takes exactly 1 ms."""
+
+    def __init__(self) -> None:
+        self.ns = 0
+        self.sleeps = 0
+
+    def perf_counter_ns(self) -> int:
+        return self.ns
+
+    def sleep(self, s: float) -> None:
+        self.sleeps += 1
+        self.ns += int(s * 1e9)
+
+
+def test_long_run_rests_between_ticks_and_never_times_a_rest(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from stewart_balance.analysis import timing
+
+    clock = _FakeClock()
+
+    def tick() -> None:
+        clock.ns += 1_000_000
+
+    monkeypatch.setattr(timing.time, "perf_counter_ns", clock.perf_counter_ns)
+    monkeypatch.setattr(timing.time, "sleep", clock.sleep)
+    r = timing.long_run(tick, [()], ticks=1000, rest_after_s=0.0095, rest_s=0.5)
+    # A rest after every 10 ms of busy time (9.5 ms is passed after the 10th tick): 99 rests
+    # in 1000 ticks, and none of the 0.5 s rests shows in the ticks' times.
+    assert clock.sleeps == 99
+    assert r["max_tick_us"] == 1000.0 and r["ticks_over_threshold"] == 0.0
+    assert r["median_us_1us_bins"] == 1000.5
+
+
+def test_bench_realtime_needs_long(capsys: pytest.CaptureFixture[str]) -> None:
+    from stewart_balance.cli.main import main
+
+    assert main(["bench", "--realtime", "50"]) == 2
+    err = capsys.readouterr().err
+    assert "--realtime" in err and "--long" in err

@@ -43,6 +43,7 @@ from stewart_balance.kinematics.fk import pose_from_motor_angles
 from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.kinematics.ik import motor_angles_from_pose
 from stewart_balance.kinematics.workspace import tilt_to_roll_pitch
+from stewart_balance.runtime.realtime import enter_realtime
 
 SPEC_KEYS = (
     "control_step_us_median",
@@ -195,7 +196,7 @@ def _ours_filters(samples: Sequence[Sample], dt: float, repeats: int) -> dict[st
     return out
 
 
-def bench_control(cfg: Config, quick: bool, long: bool) -> dict[str, Any]:
+def bench_control(cfg: Config, quick: bool) -> dict[str, Any]:
     """Per-tick latency of every control-step variant, and of the peers' glued step.
 
     Each variant replays its own recorded closed-loop run (:func:`record_closed_loop`)
@@ -257,16 +258,42 @@ def bench_control(cfg: Config, quick: bool, long: bool) -> dict[str, Any]:
             "ratio_median": r["median_us"] / table["dc_kalman"]["median_us"],
         }
     out["peers"] = peers
-    if long:
-        step = variants[default]
-        res: dict[str, Any] = dict(
-            long_run(step.step, args_of[default], ticks=1_000_000, reset=step.reset)
-        )
-        res["variant"] = default
-        out["long_run"] = res
-    else:
-        out["long_run"] = None
     return out
+
+
+# The long run rests this long after this much busy time: a real 500 Hz loop is idle for
+# > 99 % of each tick, and at SCHED_FIFO an unbroken busy loop would meet the kernel's
+# real-time throttle (95 % of each second by default) as a 50 ms stall.
+LONG_RUN_REST_AFTER_S = 0.05
+LONG_RUN_REST_S = 0.01
+
+
+def bench_long_run(cfg: Config) -> dict[str, Any]:
+    """10⁶ control ticks of the default variant timed one by one, under the runtime's
+    real-time set-up (``[runtime] realtime_priority``, ``realtime_cpu``; runtime/realtime.py).
+
+    Run last: the set-up stays in force for the rest of the process.
+    """
+    default = "dc" if cfg.motor.model == "dc" else "servo"
+    step, args, _ = record_closed_loop(cfg, default, 50_000)
+    rt = cfg.runtime
+    realtime = enter_realtime(rt.realtime_priority, rt.realtime_cpu)
+    res: dict[str, Any] = dict(
+        long_run(
+            step.step,
+            args,
+            ticks=1_000_000,
+            reset=step.reset,
+            rest_after_s=LONG_RUN_REST_AFTER_S,
+            rest_s=LONG_RUN_REST_S,
+        )
+    )
+    res["variant"] = default
+    res["realtime"] = realtime
+    res["rest"] = (
+        f"{LONG_RUN_REST_S * 1e3:g} ms after every {LONG_RUN_REST_AFTER_S * 1e3:g} ms busy"
+    )
+    return res
 
 
 def _saturated_ticks(step: ControlStep, args: Sequence[tuple[Any, ...]]) -> int:
@@ -380,14 +407,15 @@ def run_benchmarks(
     """All figures of this build, with the method and the machine stated.
 
     ``quick``: fewer calls and repeats, a 300 s drift test and a 2 s simulation (noisier,
-    for the test suite); ``long``: add the 10⁶-tick run of the control step (``long_run``).
+    for the test suite); ``long``: add the 10⁶-tick run of the control step (``long_run``),
+    last, under the runtime's real-time set-up.
     """
     cfg = cfg or Config()
     t0 = time.perf_counter()
     figures: dict[str, Any] = {key: None for key in SPEC_KEYS}
     kin = bench_kinematics(cfg.geometry.to_geometry(), quick=quick)
     figures.update({k: v for k, v in kin.items() if k != "numpy_ik_us"})
-    control = bench_control(cfg, quick, long)
+    control = bench_control(cfg, quick)
     # The filters see the IMU stream of the servo variant's closed-loop run.
     samples, dt = imu_samples(record_closed_loop(cfg, "servo", 2000 if quick else 5000)[1])
     control_peers = control.pop("peers")
@@ -397,6 +425,7 @@ def run_benchmarks(
     figures["filters_us"] = ours_filters
     figures.update(bench_drift(quick))
     figures.update(bench_sim(quick, cfg))
+    figures["long_run"] = bench_long_run(cfg) if long else None
 
     peers: dict[str, Any] = {
         "numpy_ik": {

@@ -141,6 +141,8 @@ def long_run(
     ticks: int = 1_000_000,
     threshold_us: float = 2000.0,
     reset: Callable[[], Any] | None = None,
+    rest_after_s: float = 0.0,
+    rest_s: float = 0.0,
 ) -> dict[str, float]:
     """Time every one of ``ticks`` calls (cycling over ``args``), as a real-time loop does.
 
@@ -158,13 +160,19 @@ def long_run(
     bins = [0] * 10_001  # µs bins; the last one holds everything ≥ 10 ms
     worst = 0
     over = 0
+    busy = 0
+    rest_after = int(rest_after_s * 1e9) if rest_s > 0 else 1 << 62
     for k in range(ticks):
         if k % n == 0 and reset is not None:
             reset()
         a = args[k % n]
+        if busy > rest_after:
+            time.sleep(rest_s)
+            busy = 0
         t0 = t()
         fn(*a)
         dt = t() - t0
+        busy += dt
         if dt > worst:
             worst = dt
         if dt > thr:

@@ -1,9 +1,11 @@
 """``stewart-balance bench``: the benchmark figures (SPEC.md keys) and the peers', table or JSON."""
 
 import argparse
+import dataclasses
 from typing import Any
 
 from stewart_balance.cli.common import add_config_option, add_json_option, print_json
+from stewart_balance.errors import ConfigError
 
 
 def register(sub: Any) -> None:
@@ -22,6 +24,13 @@ def register(sub: Any) -> None:
         "--long",
         action="store_true",
         help="also time 10^6 control ticks one by one: max tick and ticks over 2 ms",
+    )
+    p.add_argument(
+        "--realtime",
+        type=int,
+        metavar="PRIORITY",
+        help="with --long: time the ticks at this SCHED_FIFO priority (1..99; overrides "
+        "[runtime] realtime_priority; needs root or CAP_SYS_NICE)",
     )
     p.set_defaults(func=run)
 
@@ -51,8 +60,11 @@ def table(figures: dict[str, Any]) -> str:
         lr = figures["long_run"]
         lines.append(
             f"long run: {int(lr['ticks'])} ticks, max {lr['max_tick_us']:.1f} µs, "
-            f"{int(lr['ticks_over_threshold'])} over {lr['threshold_us']:.0f} µs"
+            f"{int(lr['ticks_over_threshold'])} over {lr['threshold_us']:.0f} µs "
+            f"({lr['realtime']['policy']} {lr['realtime']['priority']})"
         )
+        for part, why in lr["realtime"]["refused"].items():
+            lines.append(f"  real-time set-up: {part} refused ({why})")
     peers = figures.get("peers") or {}
     lines.append("peers (same inputs, same run)             µs    ours(µs)   ratio")
     ours_ref = {k: figures.get(k) for k in ("ik_us", "kalman_us", "gravity_us")}
@@ -82,7 +94,15 @@ def run(args: argparse.Namespace) -> int:
     from stewart_balance.analysis.bench import run_benchmarks
     from stewart_balance.cli.common import config_of
 
-    figures = run_benchmarks(quick=args.quick, long=args.long, cfg=config_of(args))
+    cfg = config_of(args)
+    if args.realtime is not None:
+        if not args.long:
+            raise ConfigError("--realtime", args.realtime, "only with --long")
+        if not 1 <= args.realtime <= 99:
+            raise ConfigError("--realtime", args.realtime, "must be a priority in 1..99")
+        runtime = dataclasses.replace(cfg.runtime, realtime_priority=args.realtime)
+        cfg = dataclasses.replace(cfg, runtime=runtime)
+    figures = run_benchmarks(quick=args.quick, long=args.long, cfg=cfg)
     if args.json:
         print_json(figures)
     else:
