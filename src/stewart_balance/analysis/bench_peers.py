@@ -183,6 +183,8 @@ class PeerControlStep:
         self.init = (getattr(est, "init_roll_rad", 0.0), getattr(est, "init_pitch_rad", 0.0))
         self.jinv: FloatArray | None = None
         self.jinv_age = 0
+        self.jac_pose = (0.0, 0.0)
+        self.jac_probes: list[FloatArray] = []
         pid0 = ours.pids[0]
         home = ours.geometry.home_motor_angle_rad
         # sample_time=None: simple-pid's default (0.01 s) would skip 4 of 5 ticks at 500 Hz.
@@ -257,23 +259,39 @@ class PeerControlStep:
         self.mech = [self.mech[0] + d[0], self.mech[1] + d[1], self.mech[2]]
         self.mech[2] += k * (delayed[2] - self.mech[2])
 
+    def _probe(self, k: int) -> FloatArray:
+        """The motor angles of the k-th probe pose (control/mechanism.py jacobian_probe)."""
+        r, p = self.jac_pose
+        return np.array(self.ik.solve(*_mechanism.jacobian_probe(r, p, self.heave_m, k))[:3])
+
+    def _inverse(self) -> FloatArray:
+        r, p = self.jac_pose
+        eps = _mechanism._JAC_STEP
+        steps = [-eps if x > 0.0 else eps for x in (self.heave_m, r, p)]
+        base, *cols = self.jac_probes
+        jac = np.column_stack([(c - base) / e for c, e in zip(cols, steps, strict=True)])
+        return np.asarray(np.linalg.inv(jac), dtype=np.float64)
+
     def _mechanism_from_encoders(self, angles: tuple[float, ...]) -> None:
-        """Tilt = commanded tilt + J⁻¹·(measured − commanded angles); J by finite
-        differences of the numpy IK at the commanded pose, each step towards home, refreshed
-        as ours is."""
-        if self.jinv is None or self.jinv_age >= _mechanism.JACOBIAN_REFRESH_TICKS:
-            r, p, h, eps = self.cmd[0], self.cmd[1], self.heave_m, _mechanism._JAC_STEP
-            steps = [-eps if x > 0.0 else eps for x in (h, r, p)]
-            base = np.array(self.ik.solve(r, p, h)[:3])
-            cols = [
-                np.array(self.ik.solve(*pose)[:3])
-                for pose in ((r, p, h + steps[0]), (r + steps[1], p, h), (r, p + steps[2], h))
-            ]
-            self.jinv = np.linalg.inv(
-                np.column_stack([(c - base) / e for c, e in zip(cols, steps, strict=True)])
-            )
+        """Tilt = commanded tilt + J⁻¹·(measured − commanded angles); J by one-sided
+        differences of the numpy IK, each step towards home, its four IK calls spread over
+        the last ticks of each refresh period at the pose of the first, as ours are."""
+        m = _mechanism
+        if self.jinv is None:
+            self.jac_pose = (self.cmd[0], self.cmd[1])
+            self.jac_probes = [self._probe(k) for k in range(m.JACOBIAN_PROBES)]
+            self.jinv = self._inverse()
             self.jinv_age = 0
+        elif self.jinv_age >= m.JACOBIAN_REFRESH_TICKS - m.JACOBIAN_PROBES:
+            k = self.jinv_age - (m.JACOBIAN_REFRESH_TICKS - m.JACOBIAN_PROBES)
+            if k == 0:
+                self.jac_pose = (self.cmd[0], self.cmd[1])
+            self.jac_probes[k] = self._probe(k)
+            if k == m.JACOBIAN_PROBES - 1:
+                self.jinv = self._inverse()
+                self.jinv_age = -1
         self.jinv_age += 1
+        assert self.jinv is not None  # the replayed run never loses its Jacobian
         d = np.asarray(angles, dtype=np.float64) - np.asarray(self.setpoints)
         tilt = self.jinv[1:] @ d
         self.mech = [self.cmd[0] + tilt[0], self.cmd[1] + tilt[1], self.cmd[2]]

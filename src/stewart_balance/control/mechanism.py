@@ -14,6 +14,10 @@ from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.kinematics.ik import motor_angles_and_yaw
 
 JACOBIAN_REFRESH_TICKS = 16
+# The refresh's IK calls (the pose and one step along each of heave, roll, pitch) are
+# spread over the last JACOBIAN_PROBES ticks of each period, one per tick, so that no
+# tick pays for all four (it set the DC step's p99).
+JACOBIAN_PROBES = 4
 # The difference step (rad for roll and pitch, m for heave).  Large on purpose: a
 # difference quotient carries the IK's rounding divided by the step, and the encoder
 # path feeds J⁻¹ back into the next command, so with 1e-6 an ulp of libm difference
@@ -25,49 +29,69 @@ JACOBIAN_REFRESH_TICKS = 16
 _JAC_STEP = 1e-3
 
 
+def jacobian_probe(roll: float, pitch: float, heave_m: float, k: int) -> tuple[float, float, float]:
+    """The pose (roll, pitch, heave) of the k-th IK call of the Jacobian at a pose: k = 0
+    the pose itself, 1, 2, 3 one step of heave, roll, pitch towards home (see _JAC_STEP)."""
+    if k == 1:
+        return roll, pitch, heave_m + (-_JAC_STEP if heave_m > 0.0 else _JAC_STEP)
+    if k == 2:
+        return roll + (-_JAC_STEP if roll > 0.0 else _JAC_STEP), pitch, heave_m
+    if k == 3:
+        return roll, pitch + (-_JAC_STEP if pitch > 0.0 else _JAC_STEP), heave_m
+    return roll, pitch, heave_m
+
+
+def inverse_from_probes(
+    t0: tuple[float, ...],
+    th: tuple[float, ...],
+    tr: tuple[float, ...],
+    tp: tuple[float, ...],
+    roll: float,
+    pitch: float,
+    heave_m: float,
+) -> tuple[tuple[float, ...], ...] | None:
+    """(∂θ/∂(heave, roll, pitch))⁻¹ at (roll, pitch, heave_m) from the motor angles of its
+    four :func:`jacobian_probe` poses (one-sided differences); None if singular."""
+    ih = 1.0 / (-_JAC_STEP if heave_m > 0.0 else _JAC_STEP)
+    ir = 1.0 / (-_JAC_STEP if roll > 0.0 else _JAC_STEP)
+    ip = 1.0 / (-_JAC_STEP if pitch > 0.0 else _JAC_STEP)
+    # J's rows (legs) over its columns (heave, roll, pitch), written out over scalars.
+    a00 = (th[0] - t0[0]) * ih
+    a01 = (tr[0] - t0[0]) * ir
+    a02 = (tp[0] - t0[0]) * ip
+    a10 = (th[1] - t0[1]) * ih
+    a11 = (tr[1] - t0[1]) * ir
+    a12 = (tp[1] - t0[1]) * ip
+    a20 = (th[2] - t0[2]) * ih
+    a21 = (tr[2] - t0[2]) * ir
+    a22 = (tp[2] - t0[2]) * ip
+    c00 = a11 * a22 - a12 * a21
+    c01 = a12 * a20 - a10 * a22
+    c02 = a10 * a21 - a11 * a20
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if abs(det) < 1e-12:
+        return None
+    r = 1.0 / det
+    return (
+        (c00 * r, (a02 * a21 - a01 * a22) * r, (a01 * a12 - a02 * a11) * r),
+        (c01 * r, (a00 * a22 - a02 * a20) * r, (a02 * a10 - a00 * a12) * r),
+        (c02 * r, (a01 * a20 - a00 * a21) * r, (a00 * a11 - a01 * a10) * r),
+    )
+
+
 def inverse_leg_jacobian(
     geom: Geometry, roll: float, pitch: float, heave_m: float
 ) -> tuple[tuple[float, ...], ...] | None:
     """(∂θ/∂(heave, roll, pitch))⁻¹ by one-sided differences of the exact IK, each step
     towards home (see _JAC_STEP); None if singular or unreachable."""
-    hh = -_JAC_STEP if heave_m > 0.0 else _JAC_STEP
-    hr = -_JAC_STEP if roll > 0.0 else _JAC_STEP
-    hp = -_JAC_STEP if pitch > 0.0 else _JAC_STEP
     try:
-        t0 = motor_angles_and_yaw(geom, roll, pitch, heave_m)
-        th = motor_angles_and_yaw(geom, roll, pitch, heave_m + hh)
-        tr = motor_angles_and_yaw(geom, roll + hr, pitch, heave_m)
-        tp = motor_angles_and_yaw(geom, roll, pitch + hp, heave_m)
+        t = [
+            motor_angles_and_yaw(geom, *jacobian_probe(roll, pitch, heave_m, k))
+            for k in range(JACOBIAN_PROBES)
+        ]
     except UnreachablePoseError:
         return None
-    ih = 1.0 / hh
-    ir = 1.0 / hr
-    ip = 1.0 / hp
-    a = [[(th[i] - t0[i]) * ih, (tr[i] - t0[i]) * ir, (tp[i] - t0[i]) * ip] for i in range(3)]
-    c00 = a[1][1] * a[2][2] - a[1][2] * a[2][1]
-    c01 = a[1][2] * a[2][0] - a[1][0] * a[2][2]
-    c02 = a[1][0] * a[2][1] - a[1][1] * a[2][0]
-    det = a[0][0] * c00 + a[0][1] * c01 + a[0][2] * c02
-    if abs(det) < 1e-12:
-        return None
-    r = 1.0 / det
-    return (
-        (
-            c00 * r,
-            (a[0][2] * a[2][1] - a[0][1] * a[2][2]) * r,
-            (a[0][1] * a[1][2] - a[0][2] * a[1][1]) * r,
-        ),
-        (
-            c01 * r,
-            (a[0][0] * a[2][2] - a[0][2] * a[2][0]) * r,
-            (a[0][2] * a[1][0] - a[0][0] * a[1][2]) * r,
-        ),
-        (
-            c02 * r,
-            (a[0][1] * a[2][0] - a[0][0] * a[2][1]) * r,
-            (a[0][0] * a[1][1] - a[0][1] * a[1][0]) * r,
-        ),
-    )
+    return inverse_from_probes(t[0], t[1], t[2], t[3], roll, pitch, heave_m)
 
 
 class MechanismEstimate:
@@ -94,6 +118,8 @@ class MechanismEstimate:
         "_slots",
         "_jinv",
         "_jinv_age",
+        "_jac_pose",
+        "_jac_probes",
     )
 
     def __init__(
@@ -124,6 +150,8 @@ class MechanismEstimate:
         self._slots = 0.0  # delay-line slots a longer tick owes, in ticks of _dt0
         self._jinv: tuple[tuple[float, ...], ...] | None = None
         self._jinv_age = 0
+        self._jac_pose = (0.0, 0.0)  # the pose the refresh in progress is taken at
+        self._jac_probes: list[tuple[float, ...] | None] = [None] * JACOBIAN_PROBES
 
     def follow(self, cmd_roll: float, cmd_pitch: float, cmd_yaw: float, dt_s: float) -> None:
         """Advance the command model by dt_s with the latest commanded tilt (rad)."""
@@ -204,9 +232,11 @@ class MechanismEstimate:
         if s - s != 0.0:
             self.follow(cmd_roll, cmd_pitch, cmd_yaw, 0.0)
             return
-        if self._jinv is None or self._jinv_age >= JACOBIAN_REFRESH_TICKS:
+        if self._jinv is None:  # nothing to use meanwhile: all four probes now
             self._jinv = inverse_leg_jacobian(self.geometry, cmd_roll, cmd_pitch, self.heave_m)
             self._jinv_age = 0
+        elif self._jinv_age >= JACOBIAN_REFRESH_TICKS - JACOBIAN_PROBES:
+            self._refresh_step(cmd_roll, cmd_pitch)
         self._jinv_age += 1
         ji = self._jinv
         if ji is None:
@@ -215,3 +245,27 @@ class MechanismEstimate:
         self.roll = cmd_roll + ji[1][0] * d0 + ji[1][1] * d1 + ji[1][2] * d2
         self.pitch = cmd_pitch + ji[2][0] * d0 + ji[2][1] * d1 + ji[2][2] * d2
         self.yaw = cmd_yaw
+
+    def _refresh_step(self, cmd_roll: float, cmd_pitch: float) -> None:
+        """One probe of the Jacobian refresh in progress (the k-th of JACOBIAN_PROBES, at
+        the pose commanded when it began); after the last, the new J⁻¹ replaces the old.
+        An unreachable probe leaves None, and the next tick takes all four at once."""
+        k = self._jinv_age - (JACOBIAN_REFRESH_TICKS - JACOBIAN_PROBES)
+        if k == 0:
+            self._jac_pose = (cmd_roll, cmd_pitch)
+        roll, pitch = self._jac_pose
+        probes = self._jac_probes
+        try:
+            probes[k] = motor_angles_and_yaw(
+                self.geometry, *jacobian_probe(roll, pitch, self.heave_m, k)
+            )
+        except UnreachablePoseError:
+            probes[k] = None
+        if k < JACOBIAN_PROBES - 1:
+            return
+        t0, th, tr, tp = probes
+        if t0 is None or th is None or tr is None or tp is None:
+            self._jinv = None
+        else:
+            self._jinv = inverse_from_probes(t0, th, tr, tp, roll, pitch, self.heave_m)
+        self._jinv_age = -1  # the caller's increment starts the next period at 0
