@@ -291,6 +291,134 @@ def install_stop_signals(flag: StopFlag) -> Callable[[], None]:
     return restore
 
 
+class _FifoDrain:
+    """One FIFO drain in progress (RealTimeLoop._fifo_tick): what of the drained samples has
+    gone to ``ControlStep.catch_up`` so far, and whether an implausible one was met.
+
+    ``now``: the tick's start; ``last_fed``: the time of the last sample the step got;
+    ``started``: when the drain began.
+    """
+
+    __slots__ = (
+        "loop",
+        "now",
+        "period_s",
+        "expect",
+        "jump",
+        "lo2",
+        "hi2",
+        "fed",
+        "bad",
+        "caught",
+        "first",
+        "k_now",
+        "last_cmd",
+        "prev_gyro",
+    )
+
+    def __init__(self, loop: "RealTimeLoop", now: float, last_fed: float, started: float) -> None:
+        self.loop = loop
+        self.now = now
+        T = loop.imu.sample_period_s
+        self.period_s = T
+        self.expect = (now - last_fed) / T  # the samples the first count should show
+        # A gyro that changes between two samples by more than the platform can
+        # (ControlStep.jump_gyro_rad_s2 over one period) is no measurement: random bytes
+        # do that on nearly every sample, a real FIFO never (docs/faults.md D9).
+        self.jump = float(getattr(loop.step, "jump_gyro_rad_s2", math.inf)) * T
+        fs = loop.failsafe
+        self.lo2 = fs.acc_min_m_s2 * fs.acc_min_m_s2
+        self.hi2 = fs.acc_max_m_s2 * fs.acc_max_m_s2
+        self.fed = 0  # samples given to catch_up
+        self.bad = False  # an implausible sample (or count) was met: no more are fed
+        self.caught = 0  # samples catch_up took
+        self.first = 0  # the first FIFO count (samples), once read
+        # s_now's index: first - 1, or first - 2 when one more sample came between the
+        # data-register read and the first count (set once the drain has found it)
+        self.k_now = -1
+        self.last_cmd = started  # when the last command went out during the drain
+        self.prev_gyro: tuple[float, ...] | None = loop._fifo_gyro
+
+    def feed(self, raws: list[tuple[int, ...]], upto: int, ahead: float = 0.0) -> None:
+        """Give samples fed..upto-1 of ``raws`` to the step, stopping at an implausible one;
+        ``ahead``: how much later than the last one's time the step will run."""
+        k0 = self.fed
+        first = self.first
+        if upto <= k0 or self.bad:
+            return
+        if abs(first - self.expect) > 2.0 + 0.05 * self.expect:
+            self.bad = True  # the count does not fit the time: not believed
+            return
+        loop = self.loop
+        imu = loop.imu
+        lo2 = self.lo2
+        hi2 = self.hi2
+        jump = self.jump
+        si = []
+        for j in range(k0, upto):
+            x = imu.si_from_raw(raws[j])
+            if x[0] != x[0]:
+                # Gyro-only FIFO: the accelerometer between the last fed sample's
+                # and this tick's data-register reading, linear in time.
+                w = min(1.0, (j + 1) / first) if first > 0 else 1.0
+                a0 = loop._fifo_acc
+                ka = imu.acc_si
+                r0 = imu.raw
+                x = (
+                    ka * (a0[0] + w * (r0[0] - a0[0])),
+                    ka * (a0[1] + w * (r0[1] - a0[1])),
+                    ka * (a0[2] + w * (r0[2] - a0[2])),
+                    x[3],
+                    x[4],
+                    x[5],
+                )
+            n2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+            g0 = self.prev_gyro
+            if not lo2 <= n2 <= hi2 or (
+                g0 is not None
+                and not (
+                    -jump < x[3] - g0[0] < jump
+                    and -jump < x[4] - g0[1] < jump
+                    and -jump < x[5] - g0[2] < jump
+                )
+            ):
+                self.bad = True
+                break
+            self.prev_gyro = (x[3], x[4], x[5])
+            si.append(x)
+        if not si:
+            return
+        T = self.period_s
+        k_now = first - 1 if self.k_now < 0 else self.k_now
+        now = self.now
+        times = [now + (j - k_now) * T for j in range(k0, k0 + len(si))]
+        last = loop._last_step_t
+        gap = (last if last is not None else now) - times[-1] - ahead
+        mech = [loop._mech_at(t) for t in times]
+        self.caught += loop.step.catch_up(si, T, gap, mech)
+        self.fed = k0 + len(si)
+        loop._last_fed_t = times[-1]
+
+    def between(self, raws: list[tuple[int, ...]], first: int) -> None:
+        """``read_fifo``'s callback between chunks: a long drain would freeze the servos, so
+        every tick period of it the samples drained so far (but the newest two, kept for
+        the final step) are caught up and a command is coasted from there, as a hold tick
+        would."""
+        self.first = first
+        loop = self.loop
+        t = loop.clock.now()
+        if t - self.last_cmd < loop.period_s or loop._last_step_t is None:
+            return
+        self.feed(raws, len(raws) - 2)
+        self.last_cmd = t
+        loop.command = loop._coast(t)
+        stats = loop.fifo_stats
+        stats["coasts_in_drain"] = stats.get("coasts_in_drain", 0) + 1
+        fault = loop._send(loop.command)
+        if fault is not None:
+            loop.failsafe.counts[fault] += 1
+
+
 class RealTimeLoop:
     """Runs ``step`` at ``rate_hz`` on ``imu`` and ``servos`` with ``failsafe``.
 
@@ -555,125 +683,39 @@ class RealTimeLoop:
             self._fifo_reset()
             return sample, now, dt, False
         imu = self.imu
-        step = self.step
         stats = self.fifo_stats
         clock = self.clock
         T = imu.sample_period_s
-        fs = self.failsafe
-        lo2 = fs.acc_min_m_s2 * fs.acc_min_m_s2
-        hi2 = fs.acc_max_m_s2 * fs.acc_max_m_s2
         t0 = clock.now()
-        # fed: samples given to catch_up; bad: an implausible one was met
-        st = {"fed": 0, "bad": False, "last_cmd": t0, "caught": 0, "k_now": -1}
-
         last_fed = self._last_fed_t if self._last_fed_t is not None else now
-        # A gyro that changes between two samples by more than the platform can
-        # (ControlStep.jump_gyro_rad_s2 over one period) is no measurement: random bytes
-        # do that on nearly every sample, a real FIFO never (docs/faults.md D9).
-        jump = float(getattr(step, "jump_gyro_rad_s2", math.inf)) * T
-        prev: list[tuple[float, ...] | None] = [self._fifo_gyro]
-        expect = (now - last_fed) / T
-
-        def feed(raws: list[tuple[int, ...]], first: int, upto: int, ahead: float = 0.0) -> None:
-            k0 = int(st["fed"])
-            if upto <= k0 or st["bad"]:
-                return
-            if abs(first - expect) > 2.0 + 0.05 * expect:
-                st["bad"] = True  # the count does not fit the time: not believed
-                return
-            si = []
-            for j in range(k0, upto):
-                x = imu.si_from_raw(raws[j])
-                if x[0] != x[0]:
-                    # Gyro-only FIFO: the accelerometer between the last fed sample's
-                    # and this tick's data-register reading, linear in time.
-                    w = min(1.0, (j + 1) / first) if first > 0 else 1.0
-                    a0 = self._fifo_acc
-                    ka = imu.acc_si
-                    r0 = imu.raw
-                    x = (
-                        ka * (a0[0] + w * (r0[0] - a0[0])),
-                        ka * (a0[1] + w * (r0[1] - a0[1])),
-                        ka * (a0[2] + w * (r0[2] - a0[2])),
-                        x[3],
-                        x[4],
-                        x[5],
-                    )
-                n2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
-                g0 = prev[0]
-                if not lo2 <= n2 <= hi2 or (
-                    g0 is not None
-                    and not (
-                        -jump < x[3] - g0[0] < jump
-                        and -jump < x[4] - g0[1] < jump
-                        and -jump < x[5] - g0[2] < jump
-                    )
-                ):
-                    st["bad"] = True
-                    break
-                prev[0] = (x[3], x[4], x[5])
-                si.append(x)
-            if not si:
-                return
-            # s_now's index: first - 1, or first - 2 when one more sample came between the
-            # data-register read and the first count (set once the drain has found it)
-            k_now = first - 1 if st["k_now"] < 0 else st["k_now"]
-            times = [now + (j - k_now) * T for j in range(k0, k0 + len(si))]
-            last = self._last_step_t
-            gap = (last if last is not None else now) - times[-1] - ahead
-            mech = [self._mech_at(t) for t in times]
-            st["caught"] += step.catch_up(si, T, gap, mech)
-            st["fed"] = k0 + len(si)
-            self._last_fed_t = times[-1]
-
-        def between(raws: list[tuple[int, ...]], first: int) -> None:
-            # A long drain would freeze the servos: every tick period of it the samples
-            # drained so far (but the newest two, kept for the final step) are caught up
-            # and a command is coasted from there, as a hold tick would.
-            t = clock.now()
-            if t - st["last_cmd"] < self.period_s or self._last_step_t is None:
-                return
-            feed(raws, first, len(raws) - 2)
-            st["last_cmd"] = t
-            self.command = self._coast(t)
-            stats["coasts_in_drain"] = stats.get("coasts_in_drain", 0) + 1
-            fault = self._send(self.command)
-            if fault is not None:
-                fs.counts[fault] += 1
-
-        first_box = [0]
-
-        def between_rec(raws: list[tuple[int, ...]], first: int) -> None:
-            first_box[0] = first
-            between(raws, first)
-
+        drain = _FifoDrain(self, now, last_fed, t0)
         try:
             # The first count is at most the FIFO; what comes during the drain is a
             # fraction of that (0.3 ms a sample against 2 ms): 1.5 FIFOs bound a drain even
             # when every count is garbage that happens to pass (~40 ms of bus at most).
-            raws = imu.read_fifo(3 * spec.FIFO_SIZE_BYTES // 2, between_rec)
+            raws = imu.read_fifo(3 * spec.FIFO_SIZE_BYTES // 2, drain.between)
         except FifoError as exc:
             stats[exc.kind] = stats.get(exc.kind, 0) + 1
             self._fifo_dirty = True
             self._fifo_reset()
-            if st["fed"]:
+            if drain.fed:
                 self._spoilt(in_hold)  # fed part of a stream that then failed
             return sample, clock.now(), self._since_last(clock.now(), dt), False
         t1 = clock.now()
         stats["max_drain_us"] = max(stats["max_drain_us"], 1e6 * (t1 - t0))
-        first = first_box[0] if raws else 0
+        first = drain.first if raws else 0
         cur = imu.fifo_key(imu.raw)
         k_now = -1
         if first >= 1 and raws[first - 1] == cur:
             k_now = first - 1
         elif first >= 2 and raws[first - 2] == cur:
             k_now = first - 2  # a sample came between the data read and the count
-        st["k_now"] = k_now
+        drain.k_now = k_now
         if k_now < 0:
             stats["unmatched"] += 1
             self._fifo_dirty = True
             self._fifo_reset()
-            if st["fed"]:
+            if drain.fed:
                 self._spoilt(in_hold)  # samples of unknown time were given to it
             return sample, t1, self._since_last(t1, dt), False
         n = len(raws)
@@ -687,9 +729,9 @@ class RealTimeLoop:
         # T for it), and after the step that age is the step's time without data
         # (_post_step_gap), so the next tick's sample gets its true dt too.
         t_new = now + (n - 1 - k_now) * T
-        feed(raws, first, n - 1, t1 - t_new)
+        drain.feed(raws, n - 1, t1 - t_new)
         dt_step = self._since_last(t1, dt)
-        if st["bad"]:
+        if drain.bad:
             # Caught up to the last believable sample (if any): the step bridges the rest
             # as a gap of its own; the FIFO starts afresh.
             stats["implausible"] += 1
@@ -700,7 +742,7 @@ class RealTimeLoop:
             return sample, t1, dt_step, False
         self._post_step_gap = t1 - t_new
         stats["catch_ups"] += 1
-        stats["samples"] += int(st["caught"])
+        stats["samples"] += drain.caught
         self._fifo_anchor = raws[-1]
         self._fifo_pending = False
         self._fifo_tail = True
