@@ -173,7 +173,18 @@ def bench(extra: list[str]) -> int:
 
 
 def simulate(extra: list[str]) -> int:
-    """The main job: the closed-loop `vehicle` run on the defaults, with its report."""
+    """The main job: the closed-loop `vehicle` run on the defaults, with its report.
+
+    ``--compiled``: run it with the mypyc-compiled core (``.venv-compiled``, built on first
+    use; needs a C compiler), about ten times faster than pure CPython."""
+    if "--compiled" in extra:
+        ensure_compiled_env()
+        args = [a for a in extra if a != "--compiled"]
+        env = dict(os.environ)
+        env.pop("PYTHONPATH", None)  # a source tree on the path would shadow the build
+        cmd = [str(COMPILED_BIN / "stewart-balance"), "simulate", *args]
+        print("+", " ".join(cmd), file=sys.stderr, flush=True)
+        return subprocess.call(cmd, cwd=ROOT, env=env)
     return _run(BIN / "stewart-balance", "simulate", *extra)
 
 
