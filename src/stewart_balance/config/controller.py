@@ -132,6 +132,126 @@ class ControllerConfig:
         low=0.0,
         high=0.1,
     )
+    servo_latch_model: bool = setting(
+        False,
+        "Servos, platform IMU alone: the latch-aware servo model (per motor: commands latched "
+        "at the PWM frame boundaries estimated from the gyro, then the servo's dead band, P "
+        "drive, torque-speed line and inertia) instead of the delay + lag model; with the "
+        "servo_latch_* prediction settings (docs/control.md).",
+    )
+    servo_frame_period_s: float = setting(
+        0.020,
+        "Latch model: nominal PWM frame period, s (50 Hz; the PCA9685's oscillator is off by "
+        "several %: servo_frame_period_gain estimates it).",
+        low=0.001,
+        high=0.1,
+    )
+    servo_frame_forget_s: float = setting(
+        0.5,
+        "Latch model: time constant of the frame-phase detector (the frame-rate component of "
+        "|second difference of the gyro|), s.",
+        low=0.0,
+        low_open=True,
+        high=60.0,
+    )
+    servo_frame_lag_s: float = setting(
+        0.0,
+        "Latch model: detection lag of the frame phase (the DLPF's group delay and the "
+        "differences; measured on the simulated MPU-6050, docs/control.md), s.",
+        low=-0.1,
+        high=0.1,
+    )
+    servo_frame_min_contrast: float = setting(
+        0.2,
+        "Latch model: the frame phase counts as locked when the detector's frame-rate "
+        "amplitude is at least this fraction of its mean; before that every tick latches.",
+        low=0.0,
+        high=1.0,
+    )
+    servo_frame_period_gain: float = setting(
+        0.0,
+        "Latch model: gain of the frame-period estimate (phase drift per frame → relative "
+        "period change); 0 = the nominal period.",
+        low=0.0,
+        high=1.0,
+    )
+    servo_frame_period_tolerance: float = setting(
+        0.1,
+        "Latch model: the period estimate stays within this fraction of the nominal period.",
+        low=0.0,
+        high=0.5,
+    )
+    servo_frame_phase_s: float = setting(
+        -1.0,
+        "Latch model: the latch's phase in the frame if it is known (a PWM generator "
+        "synchronised to the loop), s from the first tick; -1 = estimate it from the gyro.",
+        low=-1.0,
+        high=0.1,
+    )
+    servo_model_speed_s_per_60deg: float = setting(
+        0.17,
+        "Latch model: servo no-load speed, s per 60° (MG996R datasheet at 4.8 V; identify on "
+        "hardware).",
+        low=0.0,
+        low_open=True,
+    )
+    servo_model_stall_torque_kgf_cm: float = setting(
+        9.4,
+        "Latch model: servo stall torque, kgf·cm (MG996R datasheet at 4.8 V; identify on "
+        "hardware).",
+        low=0.0,
+        low_open=True,
+    )
+    servo_model_dead_band_deg: float = setting(
+        0.45,
+        "Latch model: servo dead band, degrees at the motor (5 µs; identify on hardware).",
+        low=0.0,
+        high=10.0,
+    )
+    servo_model_proportional_band_deg: float = setting(
+        9.0,
+        "Latch model: error at which the servo's own P loop reaches full drive, degrees "
+        "(identify on hardware).",
+        low=0.0,
+        low_open=True,
+        high=180.0,
+    )
+    servo_model_inertia_kgm2: float = setting(
+        2.0e-3,
+        "Latch model: output-side inertia of one servo with its crank, kg·m² (identify on "
+        "hardware).",
+        low=0.0,
+        low_open=True,
+    )
+    servo_model_viscous_nms_rad: float = setting(
+        0.005, "Latch model: output-side viscous friction, N·m·s/rad (identify).", low=0.0
+    )
+    servo_model_coulomb_nm: float = setting(
+        0.02, "Latch model: output-side Coulomb friction, N·m (identify).", low=0.0
+    )
+    servo_model_output_delay_s: float = setting(
+        0.004,
+        "Latch model: the model's tilt is used this late, matching the attitude estimate's "
+        "delay, s.",
+        low=0.0,
+        high=0.1,
+    )
+    servo_latch_tracker_tau_s: float = setting(
+        0.0147,
+        "Latch model: servo_base_tracker_tau_s with it, s.",
+        low=0.0,
+        low_open=True,
+        high=1.0,
+    )
+    servo_latch_level_kp: float = setting(
+        0.12, "Latch model: servo_level_kp with it, rad/rad.", low=0.0, high=1.0
+    )
+    servo_latch_latency_s: float = setting(
+        0.0393, "Latch model: servo_prediction_latency_s with it, s.", low=0.0, high=0.5
+    )
+    servo_latch_accel_s2: float = setting(
+        0.00074, "Latch model: servo_prediction_accel_s2 with it, s².", low=0.0, high=0.1
+    )
     base_rate_tau_s: float = setting(
         0.015,
         "Time constant of the filters on the inferred base tilt rate and acceleration, s "
@@ -245,6 +365,8 @@ class ControllerConfig:
         """
         if not self.latency_compensation:
             return 0.0, 0.0
+        if not dc and self.servo_latch_model:
+            return self.servo_latch_latency_s, self.servo_latch_accel_s2
         if not dc and self.servo_base_tracker_tau_s > 0.0:
             return self.servo_prediction_latency_s, self.servo_prediction_accel_s2
         d, tau, _, _ = self.response_model(dc)

@@ -10,6 +10,7 @@ from stewart_balance.config import Config
 from stewart_balance.config.base_imu import feed_forward_prediction
 from stewart_balance.config.filter import CalibrationConfig
 from stewart_balance.control.loop import LEVELLING_EXACT, LEVELLING_PAPER, ControlStep
+from stewart_balance.control.mechanism import FramePhaseEstimate, ServoLatchModel
 from stewart_balance.control.pid import ANTI_WINDUP_BACK_CALCULATION, ANTI_WINDUP_CLAMP, Pid
 from stewart_balance.estimation.factory import make_estimator
 from stewart_balance.kinematics.rotation import rotation_from_euler
@@ -64,6 +65,13 @@ def control_step_from_config(
     # Servos predict from a tracker of the inferred base, with a proportional term
     # (docs/control.md); DC motors, and no prediction at all, keep the filtered differences.
     tracker = not dc and c.latency_compensation and c.servo_base_tracker_tau_s > 0.0
+    latch = latch_model_from_config(cfg) if not dc and c.servo_latch_model else None
+    tracker_tau_s = c.servo_base_tracker_tau_s
+    servo_kp = c.servo_level_kp
+    if latch is not None:
+        tracker = c.latency_compensation
+        tracker_tau_s = c.servo_latch_tracker_tau_s
+        servo_kp = c.servo_latch_level_kp
     # The feed-forward paths invert the motors' identified response; the base IMU's
     # readings are late by its DLPF's group delay, the oracle's not at all.
     ff_delay_s, ff_lag_s = bi.response(dc)
@@ -87,8 +95,8 @@ def control_step_from_config(
         latency_s=latency_s,
         prediction_accel_s2=accel_s2,
         base_rate_tau_s=c.base_rate_tau_s,
-        base_tracker_tau_s=c.servo_base_tracker_tau_s if tracker else 0.0,
-        base_level_kp=c.servo_level_kp if tracker else 0.0,
+        base_tracker_tau_s=tracker_tau_s if tracker else 0.0,
+        base_level_kp=servo_kp if tracker else 0.0,
         actuator_tau_s=tau_s,
         actuator_delay_ticks=round(delay_s * c.rate_hz),
         actuator_rate_max=rate_max,
@@ -119,4 +127,32 @@ def control_step_from_config(
         jump_gyro_rad_s2=c.jump_gyro_rad_s2,
         acc_gate_m_s2=c.acc_gate_m_s2,
         acc_clip_hold_s=c.acc_clip_hold_s,
+        latch_model=latch,
+    )
+
+
+def latch_model_from_config(cfg: Config) -> ServoLatchModel:
+    """The latch-aware servo model of ``[controller] servo_latch_model`` (units converted)."""
+    c = cfg.controller
+    frame = FramePhaseEstimate(
+        period_s=c.servo_frame_period_s,
+        forget_s=c.servo_frame_forget_s,
+        lag_s=c.servo_frame_lag_s,
+        min_contrast=c.servo_frame_min_contrast,
+        period_gain=c.servo_frame_period_gain,
+        period_tolerance=c.servo_frame_period_tolerance,
+        known_phase_s=c.servo_frame_phase_s,
+    )
+    return ServoLatchModel(
+        cfg.geometry.to_geometry(),
+        c.heave_m,
+        frame,
+        no_load_speed_rad_s=(math.pi / 3.0) / c.servo_model_speed_s_per_60deg,
+        stall_torque_nm=c.servo_model_stall_torque_kgf_cm * 0.0980665,
+        dead_band_rad=math.radians(c.servo_model_dead_band_deg),
+        proportional_band_rad=math.radians(c.servo_model_proportional_band_deg),
+        inertia_kgm2=c.servo_model_inertia_kgm2,
+        viscous_nms_rad=c.servo_model_viscous_nms_rad,
+        coulomb_nm=c.servo_model_coulomb_nm,
+        output_delay_ticks=round(c.servo_model_output_delay_s * c.rate_hz),
     )

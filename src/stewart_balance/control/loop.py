@@ -18,7 +18,7 @@ import math
 
 from stewart_balance.control import flags as _flags
 from stewart_balance.control.levelling import base_tilt_from_platform, mechanism_tilt_for_level
-from stewart_balance.control.mechanism import MechanismEstimate
+from stewart_balance.control.mechanism import MechanismEstimate, ServoLatchModel
 from stewart_balance.control.pid import Pid
 from stewart_balance.errors import UnreachablePoseError
 from stewart_balance.estimation.flags import ACC_REJECTED
@@ -204,6 +204,7 @@ class ControlStep:
         "_acc_clip_left_s",
         "_acc",
         "_coast_fade_s",
+        "latch_model",
     )
 
     def __init__(
@@ -249,8 +250,10 @@ class ControlStep:
         jump_gyro_rad_s2: float = JUMP_GYRO_RAD_S2,
         acc_gate_m_s2: float = ACC_GATE_M_S2,
         acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
+        latch_model: ServoLatchModel | None = None,
     ) -> None:
         self.geometry = geometry
+        self.latch_model = latch_model
         self.estimator = estimator
         self.pids = pids
         self.levelling = levelling
@@ -344,6 +347,9 @@ class ControlStep:
         self.cmd_pitch = 0.0
         self.cmd_yaw = 0.0
         self.mechanism.reset()
+        lm = self.latch_model
+        if lm is not None:
+            lm.reset(not in_motion)
         self.setpoints = (home, home, home)
         if self.pids is not None:
             for pid in self.pids:
@@ -423,10 +429,18 @@ class ControlStep:
         self.est_roll = roll
         self.est_pitch = pitch
         mech = self.mechanism
-        if motor_angles_rad is None:  # servos: the model follows the commanded tilt
-            mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
-        else:
+        lm = self.latch_model
+        if motor_angles_rad is not None:
             self._mechanism_from_encoders(motor_angles_rad)
+        elif lm is None:  # servos: the model follows the commanded tilt
+            mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+        else:  # servos, the latch-aware model (its frame estimate reads the gyro)
+            lm.follow(
+                self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, gx, gy, True, dt_s
+            )
+            mech.roll = lm.roll
+            mech.pitch = lm.pitch
+            mech.yaw = lm.yaw
 
         # The base, inferred from the platform IMU and the mechanism pose.
         if self.levelling == LEVELLING_EXACT:
@@ -1003,8 +1017,17 @@ class ControlStep:
         return self.commands
 
     def _advance_mechanism_model(self, dt_s: float) -> None:
-        """The servo path: the mechanism model follows the commanded tilt."""
-        self.mechanism.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+        """The servo path: the mechanism model follows the commanded tilt (the latch-aware
+        model, if any, without a gyro reading: its frame clock runs on)."""
+        lm = self.latch_model
+        if lm is None:
+            self.mechanism.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+            return
+        lm.follow(self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, 0.0, 0.0, False, dt_s)
+        m = self.mechanism
+        m.roll = lm.roll
+        m.pitch = lm.pitch
+        m.yaw = lm.yaw
 
     def _mechanism_from_encoders(self, angles: tuple[float, ...]) -> None:
         """The DC path: the mechanism tilt from the encoders."""

@@ -215,3 +215,360 @@ class MechanismEstimate:
         self.roll = cmd_roll + ji[1][0] * d0 + ji[1][1] * d1 + ji[1][2] * d2
         self.pitch = cmd_pitch + ji[2][0] * d0 + ji[2][1] * d1 + ji[2][2] * d2
         self.yaw = cmd_yaw
+
+
+class FramePhaseEstimate:
+    """Where in its PWM frame the servos latch a new command, estimated from the gyro.
+
+    One PWM generator drives the three servos, so at a frame boundary all three get a new
+    command at once and their drive changes in a step: the platform's angular acceleration
+    jumps.  The statistic x = |Δ²gx| + |Δ²gy| (second differences of the platform gyro
+    rate, rad/s) therefore carries a component at the frame rate whose phase is the
+    latch's.  A lock-in detector measures it: Z ← Z + a·(x·e^{iθ} − Z), θ = 2π·φ/P, φ our
+    own clock modulo the frame period P, a = dt/(``forget_s`` + dt); the estimated latch is
+    at φ = arg(Z)·P/2π − ``lag_s`` (the detection lag: the DLPF's group delay and the
+    differences).  Contrast = |Z| / mean(x) (1 for a pure impulse train at the frame rate,
+    about 0 for noise); below ``min_contrast`` it is not locked.
+
+    The PCA9685's oscillator is not our clock (±several %): with ``period_gain`` > 0 the
+    period is estimated as well, a frequency-locked loop on the drift of arg(Z) from one
+    frame to the next, P ← P·(1 + g·Δψ/2π), kept within ±``period_tolerance`` of the
+    nominal ``period_s``.  Parameters in s (``period_s`` > 0, ``forget_s`` > 0, ``lag_s``
+    >= 0), ``min_contrast`` in [0, 1], ``period_gain`` >= 0 (1/frame), ``period_tolerance``
+    (fraction).  ``known_phase_s`` >= 0 fixes the latch at that clock phase instead (a
+    generator synchronised to the loop; tests): no estimate.
+    """
+
+    __slots__ = (
+        "period_s",
+        "forget_s",
+        "lag_s",
+        "min_contrast",
+        "period_gain",
+        "period_tolerance",
+        "known_phase_s",
+        "period_est_s",
+        "clock_s",
+        "latch_s",
+        "locked",
+        "contrast",
+        "_zr",
+        "_zi",
+        "_mean",
+        "_g1x",
+        "_g1y",
+        "_d1x",
+        "_d1y",
+        "_n",
+        "_psi",
+        "_cos",
+        "_sin",
+        "_rot",
+    )
+
+    def __init__(
+        self,
+        period_s: float = 0.020,
+        forget_s: float = 0.5,
+        lag_s: float = 0.0,
+        min_contrast: float = 0.2,
+        period_gain: float = 0.0,
+        period_tolerance: float = 0.1,
+        known_phase_s: float = -1.0,
+    ) -> None:
+        self.period_s = period_s
+        self.forget_s = forget_s
+        self.lag_s = lag_s
+        self.min_contrast = min_contrast
+        self.period_gain = period_gain
+        self.period_tolerance = period_tolerance
+        self.known_phase_s = known_phase_s
+        self.reset()
+
+    def reset(self) -> None:
+        """Nothing seen yet: not locked, the nominal period, the clock at 0."""
+        self.period_est_s = self.period_s
+        self.clock_s = 0.0
+        self.latch_s = 0.0
+        self.locked = False
+        self.contrast = 0.0
+        if self.known_phase_s >= 0.0:
+            self.latch_s = self.known_phase_s % self.period_s
+            self.locked = True
+            self.contrast = 1.0
+        self._zr = 0.0
+        self._zi = 0.0
+        self._mean = 0.0
+        self._g1x = 0.0
+        self._g1y = 0.0
+        self._d1x = 0.0
+        self._d1y = 0.0
+        self._n = 0
+        self._psi = 0.0
+        self._cos = 1.0
+        self._sin = 0.0
+        self._rot = (1.0, 0.0, 0.0)
+
+    def advance(self, gx: float, gy: float, have_rate: bool, dt_s: float) -> bool:
+        """Move the clock on by dt_s (s); with ``have_rate`` take the gyro's x and y rate
+        (rad/s, the platform frame) into the statistic.  True if the (estimated) latch falls
+        in the interval just past, [clock − dt_s, clock)."""
+        p = self.period_est_s
+        start = self.clock_s
+        clock = start + dt_s
+        wrapped = clock >= p
+        if wrapped:
+            clock -= p
+            if clock >= p:
+                clock %= p
+        self.clock_s = clock
+        if self.known_phase_s < 0.0:
+            self._detect(gx, gy, have_rate, clock, wrapped, dt_s)
+        if not self.locked:
+            return True
+        d = self.latch_s - start
+        if d < 0.0:
+            d += p
+        return d < dt_s
+
+    def _detect(
+        self, gx: float, gy: float, have_rate: bool, clock: float, wrapped: bool, dt_s: float
+    ) -> None:
+        """The lock-in detector and the frequency loop (see the class docstring)."""
+        # The phasor e^{iθ}: by one rotation per tick while the tick and the period are
+        # constant (cos and sin once per frame, which also removes the rounding drift).
+        rot = self._rot
+        if wrapped or rot[0] != dt_s:
+            th = 2.0 * math.pi * clock / self.period_est_s
+            c = math.cos(th)
+            s = math.sin(th)
+            w = 2.0 * math.pi * dt_s / self.period_est_s
+            self._rot = (dt_s, math.cos(w), math.sin(w))
+        else:
+            c0 = self._cos
+            s0 = self._sin
+            c = c0 * rot[1] - s0 * rot[2]
+            s = s0 * rot[1] + c0 * rot[2]
+        self._cos = c
+        self._sin = s
+        if not have_rate:
+            self._n = 0
+            return
+        n = self._n
+        d1x = gx - self._g1x
+        d1y = gy - self._g1y
+        self._g1x = gx
+        self._g1y = gy
+        if n < 2:  # no second difference yet
+            self._d1x = d1x
+            self._d1y = d1y
+            self._n = n + 1
+            return
+        x = abs(d1x - self._d1x) + abs(d1y - self._d1y)
+        self._d1x = d1x
+        self._d1y = d1y
+        a = dt_s / (self.forget_s + dt_s)
+        zr = self._zr + a * (x * c - self._zr)
+        zi = self._zi + a * (x * s - self._zi)
+        m = self._mean + a * (x - self._mean)
+        self._zr = zr
+        self._zi = zi
+        self._mean = m
+        if not wrapped:
+            return
+        # Once per frame: the phase, the contrast and the period.
+        z2 = zr * zr + zi * zi
+        contrast = math.sqrt(z2) / m if m > 0.0 else 0.0
+        self.contrast = contrast
+        self.locked = contrast >= self.min_contrast
+        psi = math.atan2(zi, zr)
+        p = self.period_est_s
+        g = self.period_gain
+        if g > 0.0 and self.locked:
+            dpsi = psi - self._psi
+            if dpsi > math.pi:
+                dpsi -= 2.0 * math.pi
+            elif dpsi < -math.pi:
+                dpsi += 2.0 * math.pi
+            tol = self.period_tolerance * self.period_s
+            p = min(
+                self.period_s + tol,
+                max(self.period_s - tol, p * (1.0 + g * dpsi / (2.0 * math.pi))),
+            )
+            self.period_est_s = p
+        self._psi = psi
+        latch = psi * p / (2.0 * math.pi) - self.lag_s
+        self.latch_s = latch % p
+
+
+class ServoLatchModel:
+    """Three servos as the control step believes them: latched commands, then each servo's
+    own loop (per motor, plain Euler, one step per tick).
+
+    At each (estimated) frame boundary the three motor commands of the last tick are
+    latched; then, as actuators/servo.py models the servo (docs/motors.md): no drive inside
+    the dead band ±``dead_band_rad`` of position error, duty = e/``proportional_band_rad``
+    within ±1 beyond it, motor torque τ0·(duty − ω/ω0) within ±τ0 (τ0, ω0 from the
+    datasheet's stall torque ``stall_torque_nm`` and no-load speed ``no_load_speed_rad_s``
+    after the friction), viscous ``viscous_nms_rad`` and Coulomb ``coulomb_nm`` friction on
+    the output-side inertia ``inertia_kgm2``; one semi-implicit Euler step per tick (the P
+    loop's ω_n ≈ 55 rad/s: ω_n·dt ≈ 0.11 at 500 Hz).  The model's tilt is the commanded
+    tilt plus J⁻¹·(θ_model − θ_commanded), J the leg Jacobian at home (fixed: the error is
+    second order in the tracking error and the tilt), shown ``output_delay_ticks`` late
+    (the attitude estimate's own delay).  Parameters in SI; ``frame`` the
+    :class:`FramePhaseEstimate` that says when the latch is.
+    """
+
+    __slots__ = (
+        "frame",
+        "dead_band_rad",
+        "kp",
+        "tau0",
+        "inv_w0",
+        "inv_inertia",
+        "viscous",
+        "coulomb",
+        "output_delay_ticks",
+        "roll",
+        "pitch",
+        "yaw",
+        "home",
+        "angles",
+        "speeds",
+        "latched",
+        "_jr",
+        "_jp",
+        "_ring",
+        "_ring_i",
+    )
+
+    def __init__(
+        self,
+        geometry: Geometry,
+        heave_m: float,
+        frame: FramePhaseEstimate,
+        no_load_speed_rad_s: float = math.pi / 3.0 / 0.17,
+        stall_torque_nm: float = 9.4 * 0.0980665,
+        dead_band_rad: float = math.radians(0.45),
+        proportional_band_rad: float = math.radians(9.0),
+        inertia_kgm2: float = 2.0e-3,
+        viscous_nms_rad: float = 0.005,
+        coulomb_nm: float = 0.02,
+        output_delay_ticks: int = 2,
+    ) -> None:
+        self.frame = frame
+        self.dead_band_rad = dead_band_rad
+        self.kp = 1.0 / proportional_band_rad
+        tau0 = stall_torque_nm + coulomb_nm
+        self.tau0 = tau0
+        self.inv_w0 = (stall_torque_nm - viscous_nms_rad * no_load_speed_rad_s) / (
+            tau0 * no_load_speed_rad_s
+        )
+        self.inv_inertia = 1.0 / inertia_kgm2
+        self.viscous = viscous_nms_rad
+        self.coulomb = coulomb_nm
+        self.output_delay_ticks = max(0, int(output_delay_ticks))
+        self.home = geometry.home_motor_angle_rad
+        ji = inverse_leg_jacobian(geometry, 0.0, 0.0, heave_m)
+        if ji is None:
+            raise UnreachablePoseError("no leg Jacobian at the home pose")
+        self._jr = ji[1]
+        self._jp = ji[2]
+        self.reset()
+
+    def reset(self, frame_too: bool = True) -> None:
+        """At rest at home; ``frame_too``: the frame estimate restarted as well (not after
+        the safe pose: the PWM generator ran on)."""
+        h = self.home
+        self.angles = [h, h, h]
+        self.speeds = [0.0, 0.0, 0.0]
+        self.latched = [h, h, h]
+        self.roll = 0.0
+        self.pitch = 0.0
+        self.yaw = 0.0
+        self._ring = [(0.0, 0.0, 0.0)] * (self.output_delay_ticks + 1)
+        self._ring_i = 0
+        if frame_too:
+            self.frame.reset()
+
+    def follow(
+        self,
+        commands: tuple[float, ...],
+        cmd_roll: float,
+        cmd_pitch: float,
+        cmd_yaw: float,
+        gx: float,
+        gy: float,
+        have_rate: bool,
+        dt_s: float,
+    ) -> None:
+        """Advance by dt_s (s) under the motor ``commands`` (rad) sent last tick, which
+        correspond to the commanded tilt (rad); gx, gy (rad/s) the platform gyro for the
+        frame estimate (``have_rate`` False: none this tick)."""
+        if not dt_s > 0.0:
+            return
+        latched = self.latched
+        if self.frame.advance(gx, gy, have_rate, dt_s):
+            latched[0] = commands[0]
+            latched[1] = commands[1]
+            latched[2] = commands[2]
+        angles = self.angles
+        speeds = self.speeds
+        db = self.dead_band_rad
+        kp = self.kp
+        tau0 = self.tau0
+        iw0 = self.inv_w0
+        b = self.viscous
+        tc = self.coulomb
+        hj = dt_s * self.inv_inertia
+        for i in range(3):
+            th = angles[i]
+            w = speeds[i]
+            e = latched[i] - th
+            duty = kp * e if (e > db or e < -db) else 0.0
+            if duty > 1.0:
+                duty = 1.0
+            elif duty < -1.0:
+                duty = -1.0
+            tau = tau0 * (duty - w * iw0)
+            if tau > tau0:
+                tau = tau0
+            elif tau < -tau0:
+                tau = -tau0
+            tau -= b * w
+            if w > 0.0:
+                w += hj * (tau - tc)
+                if w < 0.0:
+                    w = 0.0
+            elif w < 0.0:
+                w += hj * (tau + tc)
+                if w > 0.0:
+                    w = 0.0
+            elif tau > tc:
+                w = hj * (tau - tc)
+            elif tau < -tc:
+                w = hj * (tau + tc)
+            speeds[i] = w
+            angles[i] = th + dt_s * w
+        d0 = angles[0] - commands[0]
+        d1 = angles[1] - commands[1]
+        d2 = angles[2] - commands[2]
+        jr = self._jr
+        jp = self._jp
+        now = (
+            cmd_roll + jr[0] * d0 + jr[1] * d1 + jr[2] * d2,
+            cmd_pitch + jp[0] * d0 + jp[1] * d1 + jp[2] * d2,
+            cmd_yaw,
+        )
+        # The ring holds the last output_delay_ticks + 1 tilts: now, and the oldest one out.
+        ring = self._ring
+        i = self._ring_i
+        ring[i] = now
+        i += 1
+        if i == len(ring):
+            i = 0
+        self._ring_i = i
+        out = ring[i]
+        self.roll = out[0]
+        self.pitch = out[1]
+        self.yaw = out[2]
