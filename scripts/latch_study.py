@@ -27,16 +27,23 @@ def _cfg(controller: dict[str, Any], motor: dict[str, Any] | None = None, rate: 
     return config_from_mapping({"motor": {"model": "servo", **(motor or {})}, "controller": c})
 
 
-def _true_phase_hook(step: ControlStep, plant: Any) -> None:
-    """Give the latch model the simulated servos' frame phase (on the model's clock: its
-    interval [k·dt, (k+1)·dt) is [t_k−1, t_k) of the plant, so one tick later)."""
-    lm = step.latch_model
-    if lm is None:
-        return
+def true_phase(step: ControlStep, plant: Any, dt_s: float) -> float:
+    """The simulated servos' frame phase on the latch model's clock (s): its interval
+    [k·dt, (k+1)·dt) is [t_k−1, t_k) of the plant, so one tick later."""
     m0 = plant.motors[0]
-    fr = lm.frame
-    fr.known_phase_s = (m0.frame_phase_s + 0.002) % m0.frame_period_s
-    fr.reset()
+    return float((m0.frame_phase_s + dt_s) % m0.frame_period_s)
+
+
+def _true_phase_hook(dt_s: float) -> Any:
+    """An on_setup hook that gives the latch model the true frame phase."""
+
+    def hook(step: ControlStep, plant: Any) -> None:
+        lm = step.latch_model
+        if lm is not None:
+            lm.frame.known_phase_s = true_phase(step, plant, dt_s)
+            lm.frame.reset()
+
+    return hook
 
 
 def metric(r: Any, cfg: Any, scenario: str) -> float:
@@ -61,7 +68,13 @@ def run(
     cfg = _cfg(controller, motor, rate)
     out = []
     for seed in seeds:
-        r = simulate(cfg, scenario, duration, seed, on_setup=_true_phase_hook if true_phase else None)
+        r = simulate(
+            cfg,
+            scenario,
+            duration,
+            seed,
+            on_setup=_true_phase_hook(1.0 / cfg.controller.rate_hz) if true_phase else None,
+        )
         out.append(metric(r, cfg, scenario))
     return out
 
@@ -81,7 +94,7 @@ def model_error(controller: dict[str, Any], seed: int, duration: float, true_pha
     def setup(step: ControlStep, plant: Any) -> None:
         held[:] = [step, plant]
         if true_phase:
-            _true_phase_hook(step, plant)
+            _true_phase_hook(1.0 / cfg.controller.rate_hz)(step, plant)
 
     def on_step(args: Any, cmds: Any) -> None:
         step, plant = held
@@ -127,6 +140,75 @@ def main() -> None:
             ("latch model, estimated phase", LATCH, False),
         ):
             print(f"| {name} | {fmt(run(ctl, 'vehicle', dur, seeds, true_phase=tp))} |", flush=True)
+    if "scenarios" in args.what:
+        for name, ctl in (("default", {}), ("latch model", LATCH)):
+            cells = []
+            for scen, d in (("vehicle", dur), ("sine", 10.0), ("step", 5.0), ("level-hold", 10.0)):
+                unit = {"step": " s", "level-hold": "°"}.get(scen, " %")
+                cells.append(fmt(run(ctl, scen, d, seeds), unit))
+            print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
+    if "perturbed" in args.what:
+        print(
+            "| servo plant | default | latch model, datasheet parameters | latch model, identified |"
+        )
+        print("|---|---|---|---|")
+        for name, motor, rate, identified in PERTURBED:
+            a = fmt(run({}, "vehicle", dur, seeds, motor=motor, rate=rate))
+            b = fmt(run(LATCH, "vehicle", dur, seeds, motor=motor, rate=rate))
+            c = (
+                fmt(run({**LATCH, **identified}, "vehicle", dur, seeds, motor=motor, rate=rate))
+                if identified
+                else "(as datasheet)"
+            )
+            print(f"| {name} | {a} | {b} | {c} |", flush=True)
+    if "sensitivity" in args.what:
+        print("| latch model setting off (nominal servo) | vehicle |")
+        print("|---|---|")
+        for name, over in SENSITIVITY:
+            print(f"| {name} | {fmt(run({**LATCH, **over}, 'vehicle', dur, seeds))} |", flush=True)
+
+
+# (name, [motor] overrides, loop rate (0: 500 Hz), the latch model's settings identified)
+PERTURBED: tuple[tuple[str, dict[str, Any], float, dict[str, Any]], ...] = (
+    ("as simulated", {}, 0.0, {}),
+    (
+        "0.14 s/60° servo",
+        {"servo_speed_s_per_60deg": 0.14},
+        0.0,
+        {"servo_model_speed_s_per_60deg": 0.14},
+    ),
+    (
+        "12° proportional band",
+        {"servo_proportional_band_deg": 12.0},
+        0.0,
+        {"servo_model_proportional_band_deg": 12.0},
+    ),
+    (
+        "6° proportional band",
+        {"servo_proportional_band_deg": 6.0},
+        0.0,
+        {"servo_model_proportional_band_deg": 6.0},
+    ),
+    ("200 Hz loop", {}, 200.0, {}),
+    ("333 Hz loop", {}, 1000.0 / 3.0, {}),
+    ("1.5× inertia", {"servo_inertia_kgm2": 3e-3}, 0.0, {"servo_model_inertia_kgm2": 3e-3}),
+)
+SENSITIVITY: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("as identified (the plant's values)", {}),
+    ("proportional band 8° (−11 %)", {"servo_model_proportional_band_deg": 8.0}),
+    ("proportional band 10° (+11 %)", {"servo_model_proportional_band_deg": 10.0}),
+    ("speed 0.155 s/60° (−9 %)", {"servo_model_speed_s_per_60deg": 0.155}),
+    ("speed 0.185 s/60° (+9 %)", {"servo_model_speed_s_per_60deg": 0.185}),
+    ("inertia 1.6e-3 (−20 %)", {"servo_model_inertia_kgm2": 1.6e-3}),
+    ("inertia 2.4e-3 (+20 %)", {"servo_model_inertia_kgm2": 2.4e-3}),
+    ("dead band 0°", {"servo_model_dead_band_deg": 0.0}),
+    ("dead band 0.9°", {"servo_model_dead_band_deg": 0.9}),
+    ("Coulomb friction 0", {"servo_model_coulomb_nm": 0.0}),
+    ("frame lag −1 ms", {"servo_frame_lag_s": 0.002}),
+    ("frame lag +1 ms", {"servo_frame_lag_s": 0.004}),
+    ("output delay 1 tick (−1)", {"servo_model_output_delay_s": 0.002}),
+    ("output delay 3 ticks (+1)", {"servo_model_output_delay_s": 0.006}),
+)
 
 
 if __name__ == "__main__":

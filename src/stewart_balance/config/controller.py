@@ -155,23 +155,32 @@ class ControllerConfig:
         high=60.0,
     )
     servo_frame_lag_s: float = setting(
-        0.0,
-        "Latch model: detection lag of the frame phase (the DLPF's group delay and the "
-        "differences; measured on the simulated MPU-6050, docs/control.md), s.",
+        0.003,
+        "Latch model: detection lag of the frame phase beyond the one tick of the gyro's "
+        "differences (the sensor's: the DLPF's group delay; measured on the simulated "
+        "MPU-6050 at dlpf_cfg 3, docs/control.md), s.",
         low=-0.1,
         high=0.1,
     )
     servo_frame_min_contrast: float = setting(
         0.2,
-        "Latch model: the frame phase counts as locked when the detector's frame-rate "
-        "amplitude is at least this fraction of its mean; before that every tick latches.",
+        "Latch model: the frame phase is taken while the detector's frame-rate amplitude is "
+        "at least this fraction of its mean (else the last one is kept).",
         low=0.0,
         high=1.0,
     )
+    servo_frame_settle_s: float = setting(
+        1.0,
+        "Latch model: seconds of gyro data before the frame phase is first taken; until then "
+        "(and until the contrast is reached) the delay + lag model stands in.",
+        low=0.0,
+        high=60.0,
+    )
     servo_frame_period_gain: float = setting(
-        0.0,
+        0.05,
         "Latch model: gain of the frame-period estimate (phase drift per frame → relative "
-        "period change); 0 = the nominal period.",
+        "period change; 0.05 found 47.5-52.5 Hz frames to 0.01 ms in 1-2 s in the simulator, "
+        "docs/control.md); 0 = the nominal period.",
         low=0.0,
         high=1.0,
     )
@@ -230,27 +239,27 @@ class ControllerConfig:
         0.02, "Latch model: output-side Coulomb friction, N·m (identify).", low=0.0
     )
     servo_model_output_delay_s: float = setting(
-        0.004,
+        0.005,
         "Latch model: the model's tilt is used this late, matching the attitude estimate's "
         "delay, s.",
         low=0.0,
         high=0.1,
     )
     servo_latch_tracker_tau_s: float = setting(
-        0.0147,
+        0.006,
         "Latch model: servo_base_tracker_tau_s with it, s.",
         low=0.0,
         low_open=True,
         high=1.0,
     )
     servo_latch_level_kp: float = setting(
-        0.12, "Latch model: servo_level_kp with it, rad/rad.", low=0.0, high=1.0
+        0.2, "Latch model: servo_level_kp with it, rad/rad.", low=0.0, high=1.0
     )
     servo_latch_latency_s: float = setting(
-        0.0393, "Latch model: servo_prediction_latency_s with it, s.", low=0.0, high=0.5
+        0.0373, "Latch model: servo_prediction_latency_s with it, s.", low=0.0, high=0.5
     )
     servo_latch_accel_s2: float = setting(
-        0.00074, "Latch model: servo_prediction_accel_s2 with it, s².", low=0.0, high=0.1
+        0.00079, "Latch model: servo_prediction_accel_s2 with it, s².", low=0.0, high=0.1
     )
     base_rate_tau_s: float = setting(
         0.015,
@@ -365,8 +374,6 @@ class ControllerConfig:
         """
         if not self.latency_compensation:
             return 0.0, 0.0
-        if not dc and self.servo_latch_model:
-            return self.servo_latch_latency_s, self.servo_latch_accel_s2
         if not dc and self.servo_base_tracker_tau_s > 0.0:
             return self.servo_prediction_latency_s, self.servo_prediction_accel_s2
         d, tau, _, _ = self.response_model(dc)

@@ -65,13 +65,11 @@ def control_step_from_config(
     # Servos predict from a tracker of the inferred base, with a proportional term
     # (docs/control.md); DC motors, and no prediction at all, keep the filtered differences.
     tracker = not dc and c.latency_compensation and c.servo_base_tracker_tau_s > 0.0
-    latch = latch_model_from_config(cfg) if not dc and c.servo_latch_model else None
-    tracker_tau_s = c.servo_base_tracker_tau_s
-    servo_kp = c.servo_level_kp
-    if latch is not None:
-        tracker = c.latency_compensation
-        tracker_tau_s = c.servo_latch_tracker_tau_s
-        servo_kp = c.servo_latch_level_kp
+    # The latch model (servos, platform IMU alone, with prediction) takes over with its own
+    # prediction settings once its frame phase is known; until then the step is as above.
+    latch = None
+    if not dc and c.servo_latch_model and c.latency_compensation:
+        latch = latch_model_from_config(cfg)
     # The feed-forward paths invert the motors' identified response; the base IMU's
     # readings are late by its DLPF's group delay, the oracle's not at all.
     ff_delay_s, ff_lag_s = bi.response(dc)
@@ -95,8 +93,8 @@ def control_step_from_config(
         latency_s=latency_s,
         prediction_accel_s2=accel_s2,
         base_rate_tau_s=c.base_rate_tau_s,
-        base_tracker_tau_s=tracker_tau_s if tracker else 0.0,
-        base_level_kp=servo_kp if tracker else 0.0,
+        base_tracker_tau_s=c.servo_base_tracker_tau_s if tracker else 0.0,
+        base_level_kp=c.servo_level_kp if tracker else 0.0,
         actuator_tau_s=tau_s,
         actuator_delay_ticks=round(delay_s * c.rate_hz),
         actuator_rate_max=rate_max,
@@ -128,6 +126,12 @@ def control_step_from_config(
         acc_gate_m_s2=c.acc_gate_m_s2,
         acc_clip_hold_s=c.acc_clip_hold_s,
         latch_model=latch,
+        latch_prediction=(
+            c.servo_latch_latency_s,
+            c.servo_latch_accel_s2,
+            c.servo_latch_tracker_tau_s,
+            c.servo_latch_level_kp,
+        ),
     )
 
 
@@ -142,6 +146,7 @@ def latch_model_from_config(cfg: Config) -> ServoLatchModel:
         period_gain=c.servo_frame_period_gain,
         period_tolerance=c.servo_frame_period_tolerance,
         known_phase_s=c.servo_frame_phase_s,
+        settle_s=c.servo_frame_settle_s,
     )
     return ServoLatchModel(
         cfg.geometry.to_geometry(),

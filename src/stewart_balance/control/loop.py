@@ -205,6 +205,9 @@ class ControlStep:
         "_acc",
         "_coast_fade_s",
         "latch_model",
+        "latch_prediction",
+        "_pre_latch",
+        "_latch_on",
     )
 
     def __init__(
@@ -251,9 +254,13 @@ class ControlStep:
         acc_gate_m_s2: float = ACC_GATE_M_S2,
         acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
         latch_model: ServoLatchModel | None = None,
+        latch_prediction: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
     ) -> None:
         self.geometry = geometry
         self.latch_model = latch_model
+        self.latch_prediction = latch_prediction
+        self._pre_latch = (latency_s, prediction_accel_s2, base_tracker_tau_s, base_level_kp)
+        self._latch_on = False
         self.estimator = estimator
         self.pids = pids
         self.levelling = levelling
@@ -350,6 +357,7 @@ class ControlStep:
         lm = self.latch_model
         if lm is not None:
             lm.reset(not in_motion)
+            self._use_latch_model(lm.frame.locked)
         self.setpoints = (home, home, home)
         if self.pids is not None:
             for pid in self.pids:
@@ -438,9 +446,14 @@ class ControlStep:
             lm.follow(
                 self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, gx, gy, True, dt_s
             )
-            mech.roll = lm.roll
-            mech.pitch = lm.pitch
-            mech.yaw = lm.yaw
+            if lm.frame.locked:
+                if not self._latch_on:
+                    self._use_latch_model(True)
+                mech.roll = lm.roll
+                mech.pitch = lm.pitch
+                mech.yaw = lm.yaw
+            else:  # until the frame phase is known, the delay + lag model
+                mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
 
         # The base, inferred from the platform IMU and the mechanism pose.
         if self.levelling == LEVELLING_EXACT:
@@ -1016,6 +1029,23 @@ class ControlStep:
         self.flags = flags
         return self.commands
 
+    def _use_latch_model(self, on: bool) -> None:
+        """The prediction's settings (T, K, tracker, P term) of the latch model once its frame
+        phase is known (``on``), else those the delay + lag model stands in with."""
+        if on == self._latch_on:
+            return
+        t, k, tau, kp = self.latch_prediction if on else self._pre_latch
+        self.latency_s = t
+        self.prediction_accel_s2 = k
+        if tau > 0.0 and self.base_tracker_tau_s <= 0.0:
+            # from the filtered differences to the tracker: it starts at the inferred base
+            self._trk_roll = self.base_roll
+            self._trk_pitch = self.base_pitch
+        self.base_tracker_tau_s = tau
+        self._trk_dt = 0.0  # the gains follow the time constant
+        self.base_level_kp = kp
+        self._latch_on = on
+
     def _advance_mechanism_model(self, dt_s: float) -> None:
         """The servo path: the mechanism model follows the commanded tilt (the latch-aware
         model, if any, without a gyro reading: its frame clock runs on)."""
@@ -1025,9 +1055,14 @@ class ControlStep:
             return
         lm.follow(self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, 0.0, 0.0, False, dt_s)
         m = self.mechanism
-        m.roll = lm.roll
-        m.pitch = lm.pitch
-        m.yaw = lm.yaw
+        if lm.frame.locked:
+            if not self._latch_on:
+                self._use_latch_model(True)
+            m.roll = lm.roll
+            m.pitch = lm.pitch
+            m.yaw = lm.yaw
+        else:
+            m.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
 
     def _mechanism_from_encoders(self, angles: tuple[float, ...]) -> None:
         """The DC path: the mechanism tilt from the encoders."""

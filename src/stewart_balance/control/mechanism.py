@@ -226,8 +226,8 @@ class FramePhaseEstimate:
     rate, rad/s) therefore carries a component at the frame rate whose phase is the
     latch's.  A lock-in detector measures it: Z ← Z + a·(x·e^{iθ} − Z), θ = 2π·φ/P, φ our
     own clock modulo the frame period P, a = dt/(``forget_s`` + dt); the estimated latch is
-    at φ = arg(Z)·P/2π − ``lag_s`` (the detection lag: the DLPF's group delay and the
-    differences).  Contrast = |Z| / mean(x) (1 for a pure impulse train at the frame rate,
+    at φ = arg(Z)·P/2π − ``lag_s`` − dt (the detection lag: the sensor's, i.e. the
+    DLPF's group delay, and one tick of the differences).  Contrast = |Z| / mean(x) (1 for a pure impulse train at the frame rate,
     about 0 for noise); below ``min_contrast`` it is not locked.
 
     The PCA9685's oscillator is not our clock (±several %): with ``period_gain`` > 0 the
@@ -247,6 +247,7 @@ class FramePhaseEstimate:
         "period_gain",
         "period_tolerance",
         "known_phase_s",
+        "settle_s",
         "period_est_s",
         "clock_s",
         "latch_s",
@@ -261,6 +262,7 @@ class FramePhaseEstimate:
         "_d1y",
         "_n",
         "_psi",
+        "_seen_s",
         "_cos",
         "_sin",
         "_rot",
@@ -275,8 +277,10 @@ class FramePhaseEstimate:
         period_gain: float = 0.0,
         period_tolerance: float = 0.1,
         known_phase_s: float = -1.0,
+        settle_s: float = 1.0,
     ) -> None:
         self.period_s = period_s
+        self.settle_s = settle_s
         self.forget_s = forget_s
         self.lag_s = lag_s
         self.min_contrast = min_contrast
@@ -305,14 +309,16 @@ class FramePhaseEstimate:
         self._d1y = 0.0
         self._n = 0
         self._psi = 0.0
+        self._seen_s = 0.0
         self._cos = 1.0
         self._sin = 0.0
         self._rot = (1.0, 0.0, 0.0)
 
-    def advance(self, gx: float, gy: float, have_rate: bool, dt_s: float) -> bool:
+    def advance(self, gx: float, gy: float, have_rate: bool, dt_s: float) -> float:
         """Move the clock on by dt_s (s); with ``have_rate`` take the gyro's x and y rate
-        (rad/s, the platform frame) into the statistic.  True if the (estimated) latch falls
-        in the interval just past, [clock − dt_s, clock)."""
+        (rad/s, the platform frame) into the statistic.  If the (estimated) latch falls in
+        the interval just past, [clock − dt_s, clock): the share of the interval after it,
+        in (0, 1]; else 0.  Not locked: 1 (every tick latches)."""
         p = self.period_est_s
         start = self.clock_s
         clock = start + dt_s
@@ -325,11 +331,11 @@ class FramePhaseEstimate:
         if self.known_phase_s < 0.0:
             self._detect(gx, gy, have_rate, clock, wrapped, dt_s)
         if not self.locked:
-            return True
+            return 1.0
         d = self.latch_s - start
         if d < 0.0:
             d += p
-        return d < dt_s
+        return (dt_s - d) / dt_s if d < dt_s else 0.0
 
     def _detect(
         self, gx: float, gy: float, have_rate: bool, clock: float, wrapped: bool, dt_s: float
@@ -364,9 +370,12 @@ class FramePhaseEstimate:
             self._d1y = d1y
             self._n = n + 1
             return
-        x = abs(d1x - self._d1x) + abs(d1y - self._d1y)
+        ex = d1x - self._d1x
+        ey = d1y - self._d1y
+        x = ex * ex + ey * ey
         self._d1x = d1x
         self._d1y = d1y
+        self._seen_s += dt_s
         a = dt_s / (self.forget_s + dt_s)
         zr = self._zr + a * (x * c - self._zr)
         zi = self._zi + a * (x * s - self._zi)
@@ -376,34 +385,42 @@ class FramePhaseEstimate:
         self._mean = m
         if not wrapped:
             return
-        # Once per frame: the phase, the contrast and the period.
+        # Once per frame: the phase, the contrast and the period.  The period follows the
+        # phase's drift from frame to frame while the phasor stands out of the noise at
+        # all (half the contrast: during the pull-in the slipping phase smears it); the
+        # phase is taken only while the contrast holds (on a still base the servos rest in
+        # their dead band and nothing shows the latch: the last phase is kept).
         z2 = zr * zr + zi * zi
         contrast = math.sqrt(z2) / m if m > 0.0 else 0.0
         self.contrast = contrast
-        self.locked = contrast >= self.min_contrast
         psi = math.atan2(zi, zr)
+        dpsi = psi - self._psi
+        self._psi = psi
         p = self.period_est_s
         g = self.period_gain
-        if g > 0.0 and self.locked:
-            dpsi = psi - self._psi
+        if g > 0.0 and contrast >= 0.5 * self.min_contrast:
             if dpsi > math.pi:
                 dpsi -= 2.0 * math.pi
             elif dpsi < -math.pi:
                 dpsi += 2.0 * math.pi
             tol = self.period_tolerance * self.period_s
-            p = min(
-                self.period_s + tol,
-                max(self.period_s - tol, p * (1.0 + g * dpsi / (2.0 * math.pi))),
-            )
+            p *= 1.0 + g * dpsi / (2.0 * math.pi)
+            p = min(self.period_s + tol, max(self.period_s - tol, p))
             self.period_est_s = p
-        self._psi = psi
-        latch = psi * p / (2.0 * math.pi) - self.lag_s
+        if contrast < self.min_contrast:
+            return
+        if self._seen_s < self.settle_s:
+            return
+        # The second difference at a tick weighs the jump by its share of the last two
+        # ticks: its phase is one tick after the jump's, and the sensor's lag after that.
+        latch = psi * p / (2.0 * math.pi) - self.lag_s - dt_s
         self.latch_s = latch % p
+        self.locked = True
 
 
 class ServoLatchModel:
     """Three servos as the control step believes them: latched commands, then each servo's
-    own loop (per motor, plain Euler, one step per tick).
+    own loop (per motor, one integration step per tick).
 
     At each (estimated) frame boundary the three motor commands of the last tick are
     latched; then, as actuators/servo.py models the servo (docs/motors.md): no drive inside
@@ -411,8 +428,10 @@ class ServoLatchModel:
     within ±1 beyond it, motor torque τ0·(duty − ω/ω0) within ±τ0 (τ0, ω0 from the
     datasheet's stall torque ``stall_torque_nm`` and no-load speed ``no_load_speed_rad_s``
     after the friction), viscous ``viscous_nms_rad`` and Coulomb ``coulomb_nm`` friction on
-    the output-side inertia ``inertia_kgm2``; one semi-implicit Euler step per tick (the P
-    loop's ω_n ≈ 55 rad/s: ω_n·dt ≈ 0.11 at 500 Hz).  The model's tilt is the commanded
+    the output-side inertia ``inertia_kgm2``; one step per tick, exact for the speed with
+    the duty held over the tick (the speed's time constant J/(τ0/ω0 + b) is 13 ms, the P
+    loop's ω_n ≈ 55 rad/s: ω_n·dt ≈ 0.11 at 500 Hz), the angle by the trapezoid rule; a
+    latch inside the tick drives towards the tick's mean command.  The model's tilt is the commanded
     tilt plus J⁻¹·(θ_model − θ_commanded), J the leg Jacobian at home (fixed: the error is
     second order in the tracking error and the tilt), shown ``output_delay_ticks`` late
     (the attitude estimate's own delay).  Parameters in SI; ``frame`` the
@@ -440,6 +459,9 @@ class ServoLatchModel:
         "_jp",
         "_ring",
         "_ring_i",
+        "_dt",
+        "_decay",
+        "_inv_damp",
     )
 
     def __init__(
@@ -465,6 +487,10 @@ class ServoLatchModel:
             tau0 * no_load_speed_rad_s
         )
         self.inv_inertia = 1.0 / inertia_kgm2
+        # the speed's damping: the motor line's slope and the viscous friction, N·m·s/rad
+        self._inv_damp = 1.0 / (tau0 * self.inv_w0 + viscous_nms_rad)
+        self._dt = 0.0
+        self._decay = 1.0
         self.viscous = viscous_nms_rad
         self.coulomb = coulomb_nm
         self.output_delay_ticks = max(0, int(output_delay_ticks))
@@ -475,6 +501,11 @@ class ServoLatchModel:
         self._jr = ji[1]
         self._jp = ji[2]
         self.reset()
+
+    def _set_dt(self, dt_s: float) -> None:
+        """The speed's decay over one tick of dt_s (s)."""
+        self._dt = dt_s
+        self._decay = math.exp(-dt_s * self.inv_inertia / self._inv_damp)
 
     def reset(self, frame_too: bool = True) -> None:
         """At rest at home; ``frame_too``: the frame estimate restarted as well (not after
@@ -508,48 +539,50 @@ class ServoLatchModel:
         if not dt_s > 0.0:
             return
         latched = self.latched
-        if self.frame.advance(gx, gy, have_rate, dt_s):
-            latched[0] = commands[0]
-            latched[1] = commands[1]
-            latched[2] = commands[2]
+        # A latch at share 1 − f of the tick: this tick's single step drives towards the
+        # mean command over it, old + f·(new − old) (a fast move would otherwise be a
+        # fraction of a tick early or late, up to 0.7° at the servo's top speed).
+        f = self.frame.advance(gx, gy, have_rate, dt_s)
         angles = self.angles
         speeds = self.speeds
         db = self.dead_band_rad
         kp = self.kp
         tau0 = self.tau0
-        iw0 = self.inv_w0
-        b = self.viscous
         tc = self.coulomb
-        hj = dt_s * self.inv_inertia
+        if dt_s != self._dt:
+            self._set_dt(dt_s)
+        decay = self._decay
+        inv_damp = self._inv_damp
         for i in range(3):
             th = angles[i]
             w = speeds[i]
-            e = latched[i] - th
+            c = latched[i]
+            if f > 0.0:
+                new = commands[i]
+                latched[i] = new
+                c += f * (new - c)
+            e = c - th
             duty = kp * e if (e > db or e < -db) else 0.0
             if duty > 1.0:
                 duty = 1.0
             elif duty < -1.0:
                 duty = -1.0
-            tau = tau0 * (duty - w * iw0)
-            if tau > tau0:
-                tau = tau0
-            elif tau < -tau0:
-                tau = -tau0
-            tau -= b * w
-            if w > 0.0:
-                w += hj * (tau - tc)
+            # J·dω/dt = τ0·duty − τc·sgn ω − (τ0/ω0 + b)·ω: exact over the tick for the
+            # duty held (the speed's time constant, 13 ms, is not many ticks).
+            drive = tau0 * duty
+            if w > 0.0 or (w == 0.0 and drive > tc):
+                w1 = (drive - tc) * inv_damp
+                w = w1 + (w - w1) * decay
                 if w < 0.0:
-                    w = 0.0
-            elif w < 0.0:
-                w += hj * (tau + tc)
+                    w = 0.0  # Coulomb friction stops it; it does not reverse it
+            elif w < 0.0 or drive < -tc:
+                w1 = (drive + tc) * inv_damp
+                w = w1 + (w - w1) * decay
                 if w > 0.0:
                     w = 0.0
-            elif tau > tc:
-                w = hj * (tau - tc)
-            elif tau < -tc:
-                w = hj * (tau + tc)
+            th += 0.5 * dt_s * (w + speeds[i])
             speeds[i] = w
-            angles[i] = th + dt_s * w
+            angles[i] = th
         d0 = angles[0] - commands[0]
         d1 = angles[1] - commands[1]
         d2 = angles[2] - commands[2]
