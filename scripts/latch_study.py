@@ -148,9 +148,7 @@ def main() -> None:
                 cells.append(fmt(run(ctl, scen, d, seeds), unit))
             print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
     if "perturbed" in args.what:
-        print(
-            "| servo plant | default | latch model, datasheet parameters | latch model, identified |"
-        )
+        print("| servo plant | default | latch model, datasheet | latch model, identified |")
         print("|---|---|---|---|")
         for name, motor, rate, identified in PERTURBED:
             a = fmt(run({}, "vehicle", dur, seeds, motor=motor, rate=rate))

@@ -1,6 +1,7 @@
 """The latch-aware servo model (control/mechanism.py ``FramePhaseEstimate`` and
 ``ServoLatchModel``, ``[controller] servo_latch_model``; docs/control.md, issue #4)."""
 
+import itertools
 import math
 import random
 import statistics
@@ -91,7 +92,7 @@ def test_before_the_lock_every_tick_latches_and_after_it_one_per_frame() -> None
     latches = [k for k in range(1000) if known.advance(0.0, 0.0, False, DT)]
     assert len(latches) == 100  # one per 20 ms frame over 2 s
     # the latch at 7.1 ms on the clock: in the interval [6, 8) ms, the fourth tick
-    assert latches[0] == 3 and all(b - a == 10 for a, b in zip(latches, latches[1:]))
+    assert latches[0] == 3 and all(b - a == 10 for a, b in itertools.pairwise(latches))
 
 
 @settings(max_examples=30, deadline=None)
@@ -105,7 +106,7 @@ def test_a_locked_estimate_latches_once_per_frame(phase: float, dt: float, perio
     # boundaries in it, to one (where the run starts and ends within a frame).
     known = FramePhaseEstimate(period_s=period, known_phase_s=min(phase, 0.999 * period))
     n = 2000
-    count = sum(known.advance(0.0, 0.0, False, dt) for _ in range(n))
+    count = sum(1 for _ in range(n) if known.advance(0.0, 0.0, False, dt) > 0.0)
     assert abs(count - n * dt / period) <= 1.0
 
 
@@ -152,13 +153,59 @@ def test_the_latch_model_is_built_only_when_asked_and_never_for_dc() -> None:
     on = config_from_mapping({"controller": {"servo_latch_model": True}})
     step = control_step_from_config(on)
     c = on.controller
-    assert step.latch_model is not None
+    lm = step.latch_model
+    assert lm is not None
+    # Until the frame phase is taken: the delay + lag model's prediction, as without it.
+    assert not lm.frame.locked
+    assert step.latency_s == c.servo_prediction_latency_s  # s
+    assert step.base_tracker_tau_s == c.servo_base_tracker_tau_s  # s
+    # Once it is: the latch model's; and back after a reset that restarts the estimate.
+    lm.frame.known_phase_s = 0.005
+    lm.frame.reset()
+    step.step(0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, None, DT)
     assert step.latency_s == c.servo_latch_latency_s  # s
     assert step.prediction_accel_s2 == c.servo_latch_accel_s2  # s²
     assert step.base_tracker_tau_s == c.servo_latch_tracker_tau_s  # s
     assert step.base_level_kp == c.servo_latch_level_kp
+    lm.frame.known_phase_s = -1.0
+    step.reset()
+    assert step.latency_s == c.servo_prediction_latency_s  # s
+    assert step.base_level_kp == c.servo_level_kp
     dc = config_from_mapping({"motor": {"model": "dc"}, "controller": {"servo_latch_model": True}})
     assert control_step_from_config(dc, voltage_limit_v=12.0).latch_model is None
+
+
+def test_the_phase_is_held_on_a_still_base() -> None:
+    # Locked, then nothing moves for 4 s (eight forgetting time constants): only the
+    # gyro's noise.  The contrast falls below the threshold and the last phase is kept,
+    # to 1 ms (the frames on the way down still move it a little), and the lock stays.
+    est = FramePhaseEstimate(lag_s=0.0, settle_s=0.5)
+    latch_train(est, 0.020, 0.0113, 1000)
+    assert est.locked
+    before = est.latch_s
+    rnd = random.Random(7)
+    g = est._g1x  # the rate stays where it was: the platform stops moving
+    for _ in range(2000):
+        est.advance(g + rnd.gauss(0.0, 5e-4), rnd.gauss(0.0, 5e-4), True, DT)
+    assert est.contrast < est.min_contrast
+    assert est.locked
+    d = (est.latch_s - before + 0.01) % 0.02 - 0.01
+    assert abs(d) < 1e-3  # s
+
+
+def test_a_knock_does_not_move_the_phase() -> None:
+    # A gyro spike of 2 rad/s for one sample (a knock: the control step's jump screen
+    # passes it if it is slow enough) after the lock: clipped to SPIKE_CLIP times the
+    # mean, it moves the phase by less than 1 ms.
+    est = FramePhaseEstimate(lag_s=0.0, settle_s=0.5)
+    latch_train(est, 0.020, 0.0113, 1000)
+    before = est.latch_s
+    g = est._g1x
+    est.advance(g + 2.0, 0.0, True, DT)
+    for _ in range(100):
+        est.advance(g, 0.0, True, DT)
+    d = (est.latch_s - before + 0.01) % 0.02 - 0.01
+    assert abs(d) < 1e-3  # s
 
 
 def test_vehicle_with_the_latch_model() -> None:

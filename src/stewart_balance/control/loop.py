@@ -357,7 +357,7 @@ class ControlStep:
         lm = self.latch_model
         if lm is not None:
             lm.reset(not in_motion)
-            self._use_latch_model(lm.frame.locked)
+            self._use_latch_model(False)
         self.setpoints = (home, home, home)
         if self.pids is not None:
             for pid in self.pids:
@@ -446,14 +446,16 @@ class ControlStep:
             lm.follow(
                 self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, gx, gy, True, dt_s
             )
-            if lm.frame.locked:
-                if not self._latch_on:
-                    self._use_latch_model(True)
+            # Until the frame phase is known (and after overruns), the delay + lag model
+            # and its prediction; the latch model keeps following all the time.
+            mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+            on = lm.trusted
+            if on != self._latch_on:
+                self._use_latch_model(on)
+            if on:
                 mech.roll = lm.roll
                 mech.pitch = lm.pitch
                 mech.yaw = lm.yaw
-            else:  # until the frame phase is known, the delay + lag model
-                mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
 
         # The base, inferred from the platform IMU and the mechanism pose.
         if self.levelling == LEVELLING_EXACT:
@@ -1055,14 +1057,14 @@ class ControlStep:
             return
         lm.follow(self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, 0.0, 0.0, False, dt_s)
         m = self.mechanism
-        if lm.frame.locked:
-            if not self._latch_on:
-                self._use_latch_model(True)
+        m.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+        on = lm.trusted
+        if on != self._latch_on:
+            self._use_latch_model(on)
+        if on:
             m.roll = lm.roll
             m.pitch = lm.pitch
             m.yaw = lm.yaw
-        else:
-            m.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
 
     def _mechanism_from_encoders(self, angles: tuple[float, ...]) -> None:
         """The DC path: the mechanism tilt from the encoders."""

@@ -217,26 +217,38 @@ class MechanismEstimate:
         self.yaw = cmd_yaw
 
 
+# The frame-phase statistic of one sample is clipped to this many times its running mean
+# (FramePhaseEstimate._detect): on `vehicle` a latch's jump is 2-5 times the mean, the
+# first second difference after a knock hundreds of times.
+SPIKE_CLIP = 20.0
+
+
 class FramePhaseEstimate:
     """Where in its PWM frame the servos latch a new command, estimated from the gyro.
 
     One PWM generator drives the three servos, so at a frame boundary all three get a new
     command at once and their drive changes in a step: the platform's angular acceleration
-    jumps.  The statistic x = |Δ²gx| + |Δ²gy| (second differences of the platform gyro
-    rate, rad/s) therefore carries a component at the frame rate whose phase is the
-    latch's.  A lock-in detector measures it: Z ← Z + a·(x·e^{iθ} − Z), θ = 2π·φ/P, φ our
-    own clock modulo the frame period P, a = dt/(``forget_s`` + dt); the estimated latch is
-    at φ = arg(Z)·P/2π − ``lag_s`` − dt (the detection lag: the sensor's, i.e. the
-    DLPF's group delay, and one tick of the differences).  Contrast = |Z| / mean(x) (1 for a pure impulse train at the frame rate,
-    about 0 for noise); below ``min_contrast`` it is not locked.
+    jumps.  The statistic x = (Δ²gx)² + (Δ²gy)² (second differences of the platform gyro
+    rate, rad/s; squared, the jumps stand out of the noise: contrast 0.4 against 0.15 with
+    absolute values on `vehicle`) therefore carries a component at the frame rate whose
+    phase is the latch's.  A lock-in detector measures it: Z ← Z + a·(x·e^{iθ} − Z),
+    θ = 2π·φ/P, φ our own clock modulo the frame period P, a = dt/(``forget_s`` + dt); the
+    latch is at φ = arg(Z)·P/2π − ``lag_s`` − dt (the detection lag: one tick of the
+    differences, and the sensor's, ``lag_s``: the DLPF's group delay).  Contrast
+    = |Z| / mean(x): 1 for a pure impulse train at the frame rate, about 0.1 for noise
+    over the forgetting time.  Once per frame the phase is taken if the contrast is at
+    least ``min_contrast`` and ``settle_s`` of gyro data have been seen; ``locked`` is True
+    from the first phase taken on (until :meth:`reset`): later frames of low contrast (a
+    still base: the servos rest in their dead band, nothing shows the latch) keep the last
+    phase.
 
     The PCA9685's oscillator is not our clock (±several %): with ``period_gain`` > 0 the
     period is estimated as well, a frequency-locked loop on the drift of arg(Z) from one
     frame to the next, P ← P·(1 + g·Δψ/2π), kept within ±``period_tolerance`` of the
-    nominal ``period_s``.  Parameters in s (``period_s`` > 0, ``forget_s`` > 0, ``lag_s``
-    >= 0), ``min_contrast`` in [0, 1], ``period_gain`` >= 0 (1/frame), ``period_tolerance``
-    (fraction).  ``known_phase_s`` >= 0 fixes the latch at that clock phase instead (a
-    generator synchronised to the loop; tests): no estimate.
+    nominal ``period_s``.  Parameters in s (``period_s`` > 0, ``forget_s`` > 0, ``lag_s``,
+    ``settle_s`` >= 0), ``min_contrast`` in [0, 1], ``period_gain`` >= 0 (per frame),
+    ``period_tolerance`` (fraction).  ``known_phase_s`` >= 0 fixes the latch at that clock
+    phase instead (a generator synchronised to the loop; tests): locked, no estimate.
     """
 
     __slots__ = (
@@ -344,6 +356,10 @@ class FramePhaseEstimate:
         # The phasor e^{iθ}: by one rotation per tick while the tick and the period are
         # constant (cos and sin once per frame, which also removes the rounding drift).
         rot = self._rot
+        if rot[0] != dt_s:
+            # A tick of another length (an overrun): differences across it are no second
+            # difference of the rate; the chain starts again from this sample.
+            self._n = 0
         if wrapped or rot[0] != dt_s:
             th = 2.0 * math.pi * clock / self.period_est_s
             c = math.cos(th)
@@ -375,21 +391,25 @@ class FramePhaseEstimate:
         x = ex * ex + ey * ey
         self._d1x = d1x
         self._d1y = d1y
-        self._seen_s += dt_s
         a = dt_s / (self.forget_s + dt_s)
+        # One knock or glitch would otherwise be the whole statistic for a while (a single
+        # impulse has contrast 1, at its own phase): no sample counts for more than
+        # SPIKE_CLIP times the running mean.
+        m = self._mean
+        if x > SPIKE_CLIP * m and m > 0.0:
+            x = SPIKE_CLIP * m
         zr = self._zr + a * (x * c - self._zr)
         zi = self._zi + a * (x * s - self._zi)
-        m = self._mean + a * (x - self._mean)
+        m += a * (x - m)
         self._zr = zr
         self._zi = zi
         self._mean = m
         if not wrapped:
             return
         # Once per frame: the phase, the contrast and the period.  The period follows the
-        # phase's drift from frame to frame while the phasor stands out of the noise at
-        # all (half the contrast: during the pull-in the slipping phase smears it); the
-        # phase is taken only while the contrast holds (on a still base the servos rest in
-        # their dead band and nothing shows the latch: the last phase is kept).
+        # phase's drift from the last frame, the phase is taken, only while the contrast
+        # holds (on a still base the servos rest in their dead band and nothing shows the
+        # latch: the last period and phase are kept; the noise's phase would walk them).
         z2 = zr * zr + zi * zi
         contrast = math.sqrt(z2) / m if m > 0.0 else 0.0
         self.contrast = contrast
@@ -398,7 +418,7 @@ class FramePhaseEstimate:
         self._psi = psi
         p = self.period_est_s
         g = self.period_gain
-        if g > 0.0 and contrast >= 0.5 * self.min_contrast:
+        if g > 0.0 and contrast >= self.min_contrast:
             if dpsi > math.pi:
                 dpsi -= 2.0 * math.pi
             elif dpsi < -math.pi:
@@ -409,6 +429,7 @@ class FramePhaseEstimate:
             self.period_est_s = p
         if contrast < self.min_contrast:
             return
+        self._seen_s += p  # a frame in which the latch showed
         if self._seen_s < self.settle_s:
             return
         # The second difference at a tick weighs the jump by its share of the last two
@@ -416,6 +437,13 @@ class FramePhaseEstimate:
         latch = psi * p / (2.0 * math.pi) - self.lag_s - dt_s
         self.latch_s = latch % p
         self.locked = True
+
+
+# After a tick longer or shorter than the period by more than 1 %, and after a reset, the
+# latch model is not trusted for this long (s; ServoLatchModel.follow): the fault matrix's
+# sustained overrun left the 3° band with it (4.0°), inside it with the delay + lag model
+# (0.7°); after the safe pose its prediction restarted with a 5° swing.
+OFF_PERIOD_HOLD_S = 0.5
 
 
 class ServoLatchModel:
@@ -462,6 +490,9 @@ class ServoLatchModel:
         "_dt",
         "_decay",
         "_inv_damp",
+        "trusted",
+        "_dt0",
+        "_off_s",
     )
 
     def __init__(
@@ -519,6 +550,10 @@ class ServoLatchModel:
         self.yaw = 0.0
         self._ring = [(0.0, 0.0, 0.0)] * (self.output_delay_ticks + 1)
         self._ring_i = 0
+        self.trusted = False
+        self._dt0 = 0.0
+        # after a restart (the safe pose) the delay + lag model first, as after an overrun
+        self._off_s = OFF_PERIOD_HOLD_S
         if frame_too:
             self.frame.reset()
 
@@ -538,6 +573,17 @@ class ServoLatchModel:
         frame estimate (``have_rate`` False: none this tick)."""
         if not dt_s > 0.0:
             return
+        # Off-period ticks (overruns): the output delay is counted in ticks of the period
+        # and the frame statistic skips them, so the model is not trusted until
+        # OFF_PERIOD_HOLD_S of period ticks have passed (the control step falls back).
+        d0 = self._dt0
+        if d0 == 0.0:
+            self._dt0 = d0 = dt_s
+        if abs(dt_s - d0) > 0.01 * d0:
+            self._off_s = OFF_PERIOD_HOLD_S
+        elif self._off_s > 0.0:
+            self._off_s -= dt_s
+        self.trusted = self.frame.locked and self._off_s <= 0.0
         latched = self.latched
         # A latch at share 1 − f of the tick: this tick's single step drives towards the
         # mean command over it, old + f·(new − old) (a fast move would otherwise be a
