@@ -3,12 +3,16 @@
 Run: .venv/bin/python scripts/latch_study.py [--seeds 1,2,3] [--duration 20] [what ...]
 → markdown on stdout.  ``what``: ``vehicle`` (the default controller against the latch
 model, estimated and true frame phase), ``model`` (the models' tilt against the plant's
-mechanism tilt), ``lock`` (lock time and phase error of the estimate), ``perturbed``
-(the perturbed servos of docs/control.md).  The true phase is read from the simulated
-servo (a hook of this script, nothing of it in the product).
+mechanism tilt), ``scenarios`` (vehicle, sine, step, level-hold), ``lock`` (when the phase
+is taken and its error), ``drift`` (the same with the PWM frame 47.5-52.5 Hz), ``mujoco``
+(seed 1-2, 8 s), ``perturbed`` (the perturbed servos of docs/control.md), ``sensitivity``
+(the model's settings off the plant's), ``tune`` (Nelder-Mead of the prediction around the
+model, e.g. with identified ``--model '{"servo_model_inertia_kgm2": 3e-3}'``).  The true
+phase is read from the simulated servo (a hook of this script, nothing of it in the product).
 """
 
 import argparse
+import json
 import math
 import statistics
 from typing import Any
@@ -117,14 +121,95 @@ def model_error(controller: dict[str, Any], seed: int, duration: float, true_pha
     return best
 
 
+def lock_row(scenario: str, seed: int, duration: float, motor: dict[str, Any]) -> str:
+    """One run with the estimated phase: when it is first taken, its error then and over
+    the second half (the estimate's next latch against the simulated servo's), the period
+    estimate, and the run's figure."""
+    cfg = _cfg(LATCH, motor)
+    dt = 1.0 / cfg.controller.rate_hz
+    held: list[Any] = []
+    rec: list[tuple[bool, float, float]] = []
+
+    def setup(step: ControlStep, plant: Any) -> None:
+        held[:] = [step, plant]
+
+    def on_step(args: Any, cmds: Any) -> None:
+        step, plant = held
+        fr = step.latch_model.frame
+        m0 = plant.motors[0]
+        # the clock interval [c, c + dt) of this step is the plant's [t_k, t_k + dt)
+        predicted = len(rec) * dt + (fr.latch_s - fr.clock_s) % fr.period_est_s
+        p = m0.frame_period_s
+        err = (predicted - m0.frame_phase_s + 0.5 * p) % p - 0.5 * p
+        rec.append((fr.locked, err, fr.period_est_s))
+
+    r = simulate(cfg, scenario, duration, seed, on_setup=setup, on_step=on_step)
+    k0 = next((k for k, x in enumerate(rec) if x[0]), None)
+    fig = metric(r, cfg, scenario)
+    if k0 is None:
+        return f"| {scenario} | {seed} | never | | | {rec[-1][2] * 1e3:.3f} ms | {fig:.2f} |"
+    late = max(abs(x[1]) for x in rec[len(rec) // 2 :])
+    return (
+        f"| {scenario} | {seed} | {k0 * dt:.2f} s | {abs(rec[k0][1]) * 1e3:.2f} ms "
+        f"| {late * 1e3:.2f} ms | {rec[-1][2] * 1e3:.3f} ms | {fig:.2f} |"
+    )
+
+
+def tune(over: dict[str, Any], motor: dict[str, Any], evals: int) -> None:
+    """Nelder-Mead over the latch model's prediction (T, K, tracker, P term) on seeds 11-14
+    (10 s vehicle) plus twice the mean step settling time of seeds 11, 12 (s), from the
+    current settings; ``over``: the model's settings (identified), ``motor``: the plant."""
+    from scipy.optimize import minimize
+
+    base = {**LATCH, **over}
+    c = _cfg(base).controller
+    x0 = [
+        c.servo_latch_latency_s,
+        c.servo_latch_accel_s2 * 1e3,
+        c.servo_latch_tracker_tau_s * 1e3,
+        c.servo_latch_level_kp,
+    ]
+
+    def objective(x: Any) -> float:
+        t, k, tau, kp = (float(v) for v in x)
+        if t < 0.0 or k < 0.0 or tau <= 2.0 or kp < 0.0:
+            return 1e3
+        ctl = {
+            **base,
+            "servo_latch_latency_s": t,
+            "servo_latch_accel_s2": k * 1e-3,
+            "servo_latch_tracker_tau_s": tau * 1e-3,
+            "servo_latch_level_kp": kp,
+        }
+        v = statistics.fmean(run(ctl, "vehicle", 10.0, [11, 12, 13, 14], motor=motor))
+        st = statistics.fmean(min(x, 5.0) for x in run(ctl, "step", 5.0, [11, 12], motor=motor))
+        print(
+            f"T {t:.4f} s, K {k:.3f} ms², tracker {tau:.2f} ms, kp {kp:.3f}: "
+            f"{v:.2f} %, step {st:.2f} s",
+            flush=True,
+        )
+        return v + 2.0 * st
+
+    simplex = [x0] + [[x0[j] * (1.2 if j == i else 1.0) for j in range(4)] for i in range(4)]
+    r = minimize(
+        objective, x0, method="Nelder-Mead", options={"maxfev": evals, "initial_simplex": simplex}
+    )
+    print("best:", [float(v) for v in r.x], float(r.fun))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--model", default="{}", help="tune: the latch model's settings, JSON")
+    ap.add_argument("--motor", default="{}", help="tune: the plant's [motor] settings, JSON")
+    ap.add_argument("--evals", type=int, default=50)
     ap.add_argument("what", nargs="*", default=["vehicle"])
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     dur = args.duration
+    if "tune" in args.what:
+        tune(json.loads(args.model), json.loads(args.motor), args.evals)
     if "model" in args.what:
         for name, ctl, tp in (
             ("delay + lag (default)", {}, False),
@@ -147,6 +232,33 @@ def main() -> None:
                 unit = {"step": " s", "level-hold": "°"}.get(scen, " %")
                 cells.append(fmt(run(ctl, scen, d, seeds), unit))
             print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
+    if "lock" in args.what or "drift" in args.what:
+        print(
+            "| scenario | seed | phase taken | its error | max error, 2nd half | period | figure |"
+        )
+        print("|---|---|---|---|---|---|---|")
+    if "lock" in args.what:
+        for scen in ("vehicle", "sine", "level-hold", "step"):
+            for seed in seeds:
+                print(lock_row(scen, seed, 10.0, {}), flush=True)
+    if "drift" in args.what:
+        for hz in (47.5, 48.5, 51.5, 52.5):
+            for seed in seeds:
+                row = lock_row("vehicle", seed, 10.0, {"servo_pwm_frame_hz": hz})
+                print(row.replace("| vehicle |", f"| vehicle, {hz} Hz frame |"), flush=True)
+    if "mujoco" in args.what:
+        for name, ctl in (("default", {}), ("latch model", LATCH)):
+            cfg = config_from_mapping({"plant": {"model": "mujoco"}, "controller": ctl})
+            cells = [
+                f"{metric(simulate(cfg, scen, 8.0, seed), cfg, scen):.2f}"
+                for scen, seed in (
+                    ("vehicle", 1),
+                    ("level-hold", 1),
+                    ("payload", 1),
+                    ("payload", 2),
+                )
+            ]
+            print(f"| MuJoCo, {name} | " + " | ".join(cells) + " |", flush=True)
     if "perturbed" in args.what:
         print("| servo plant | default | latch model, datasheet | latch model, identified |")
         print("|---|---|---|---|")

@@ -159,10 +159,15 @@ def test_the_latch_model_is_built_only_when_asked_and_never_for_dc() -> None:
     assert not lm.frame.locked
     assert step.latency_s == c.servo_prediction_latency_s  # s
     assert step.base_tracker_tau_s == c.servo_base_tracker_tau_s  # s
-    # Once it is: the latch model's; and back after a reset that restarts the estimate.
+    # Once it is, and 0.5 s after the reset (OFF_PERIOD_HOLD_S): the latch model's; and
+    # back after a reset that restarts the estimate.
     lm.frame.known_phase_s = 0.005
     lm.frame.reset()
-    step.step(0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, None, DT)
+    for _ in range(240):  # 0.48 s
+        step.step(0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, None, DT)
+    assert step.latency_s == c.servo_prediction_latency_s  # s: still held off
+    for _ in range(20):
+        step.step(0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, None, DT)
     assert step.latency_s == c.servo_latch_latency_s  # s
     assert step.prediction_accel_s2 == c.servo_latch_accel_s2  # s²
     assert step.base_tracker_tau_s == c.servo_latch_tracker_tau_s  # s
@@ -210,14 +215,36 @@ def test_a_knock_does_not_move_the_phase() -> None:
 
 def test_vehicle_with_the_latch_model() -> None:
     """The latch model's single-IMU figure of docs/control.md (vehicle 20 s, seeds 1-3,
-    metrics after 2 s): measured LATCH_MEASURED; the bound adds about the seed spread, so a
-    change that loses more fails here.  About 3 s."""
+    metrics after 2 s): measured 3.39 % (3.31, 3.73, 3.14; the default's 7.84 %; the issue's
+    target 5 %).  The bound is the measured figure plus 0.3 points, about the seed spread:
+    a change that loses more fails here.  About 3 s."""
     cfg = config_from_mapping({"controller": {"servo_latch_model": True}})
     values = [
         float(simulate(cfg, "vehicle", 20.0, seed).metrics(2.0)["tilt_rms_ratio"])  # type: ignore[arg-type]
         for seed in (1, 2, 3)
     ]
-    assert statistics.fmean(values) < LATCH_BOUND  # of the base tilt RMS
+    assert statistics.fmean(values) < 0.0369  # of the base tilt RMS (measured 0.0339)
+    assert all(math.isfinite(v) for v in values)
 
 
-LATCH_BOUND = 0.05
+def test_an_off_period_tick_holds_the_latch_model_off() -> None:
+    # A 5 ms tick in a 2 ms loop (an overrun): the model is not trusted for the next 0.5 s
+    # of period ticks (OFF_PERIOD_HOLD_S), then again; the same after a reset.
+    geom = Geometry()
+    h = geom.home_motor_angle_rad
+    model = ServoLatchModel(geom, 0.0, FramePhaseEstimate(known_phase_s=0.0))
+
+    def ticks(n: int, dt: float = DT) -> None:
+        for _ in range(n):
+            model.follow((h, h, h), 0.0, 0.0, 0.0, 0.0, 0.0, False, dt)
+
+    ticks(249)
+    assert not model.trusted  # 0.498 s after the reset
+    ticks(2)
+    assert model.trusted
+    ticks(1, 0.005)
+    assert not model.trusted
+    ticks(249)
+    assert not model.trusted
+    ticks(2)
+    assert model.trusted

@@ -9,7 +9,7 @@ Plain ``math``.
 
 import math
 
-from stewart_balance.errors import UnreachablePoseError
+from stewart_balance.errors import ConfigError, UnreachablePoseError
 from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.kinematics.ik import motor_angles_and_yaw
 
@@ -439,6 +439,45 @@ class FramePhaseEstimate:
         self.locked = True
 
 
+def _servo_tick(
+    c: float,
+    th: float,
+    w: float,
+    db: float,
+    kp: float,
+    tau0: float,
+    tc: float,
+    decay: float,
+    inv_damp: float,
+    half_dt: float,
+) -> tuple[float, float]:
+    """One servo over one tick (ServoLatchModel.follow): target ``c``, angle ``th`` (rad),
+    speed ``w`` (rad/s) → (angle, speed) at its end.  Dead band ``db`` (rad), P gain
+    ``kp`` (1/rad), τ0 and Coulomb friction τc (N·m), the speed's decay over the tick and
+    1/(τ0/ω0 + b) (rad/(N·m·s)), half the tick (s)."""
+    e = c - th
+    duty = kp * e if (e > db or e < -db) else 0.0
+    if duty > 1.0:
+        duty = 1.0
+    elif duty < -1.0:
+        duty = -1.0
+    # J·dω/dt = τ0·duty − τc·sgn ω − (τ0/ω0 + b)·ω: exact over the tick for the duty held
+    # (the speed's time constant, 13 ms, is not many ticks); the angle by the trapezoid.
+    drive = tau0 * duty
+    w_new = w
+    if w > 0.0 or (w == 0.0 and drive > tc):
+        w_end = (drive - tc) * inv_damp
+        w_new = w_end + (w - w_end) * decay
+        if w_new < 0.0:
+            w_new = 0.0  # Coulomb friction stops it; it does not reverse it
+    elif w < 0.0 or drive < -tc:
+        w_end = (drive + tc) * inv_damp
+        w_new = w_end + (w - w_end) * decay
+        if w_new > 0.0:
+            w_new = 0.0
+    return th + half_dt * (w + w_new), w_new
+
+
 # After a tick longer or shorter than the period by more than 1 %, and after a reset, the
 # latch model is not trusted for this long (s; ServoLatchModel.follow): the fault matrix's
 # sustained overrun left the 3° band with it (4.0°), inside it with the delay + lag model
@@ -528,7 +567,9 @@ class ServoLatchModel:
         self.home = geometry.home_motor_angle_rad
         ji = inverse_leg_jacobian(geometry, 0.0, 0.0, heave_m)
         if ji is None:
-            raise UnreachablePoseError("no leg Jacobian at the home pose")
+            raise ConfigError(
+                "controller.heave_m", heave_m, "a heave whose level pose has a leg Jacobian"
+            )
         self._jr = ji[1]
         self._jp = ji[2]
         self.reset()
@@ -576,10 +617,10 @@ class ServoLatchModel:
         # Off-period ticks (overruns): the output delay is counted in ticks of the period
         # and the frame statistic skips them, so the model is not trusted until
         # OFF_PERIOD_HOLD_S of period ticks have passed (the control step falls back).
-        d0 = self._dt0
-        if d0 == 0.0:
-            self._dt0 = d0 = dt_s
-        if abs(dt_s - d0) > 0.01 * d0:
+        period = self._dt0
+        if period == 0.0:
+            self._dt0 = period = dt_s
+        if abs(dt_s - period) > 0.01 * period:
             self._off_s = OFF_PERIOD_HOLD_S
         elif self._off_s > 0.0:
             self._off_s -= dt_s
@@ -599,39 +640,28 @@ class ServoLatchModel:
             self._set_dt(dt_s)
         decay = self._decay
         inv_damp = self._inv_damp
-        for i in range(3):
-            th = angles[i]
-            w = speeds[i]
-            c = latched[i]
-            if f > 0.0:
-                new = commands[i]
-                latched[i] = new
-                c += f * (new - c)
-            e = c - th
-            duty = kp * e if (e > db or e < -db) else 0.0
-            if duty > 1.0:
-                duty = 1.0
-            elif duty < -1.0:
-                duty = -1.0
-            # J·dω/dt = τ0·duty − τc·sgn ω − (τ0/ω0 + b)·ω: exact over the tick for the
-            # duty held (the speed's time constant, 13 ms, is not many ticks).
-            drive = tau0 * duty
-            if w > 0.0 or (w == 0.0 and drive > tc):
-                w1 = (drive - tc) * inv_damp
-                w = w1 + (w - w1) * decay
-                if w < 0.0:
-                    w = 0.0  # Coulomb friction stops it; it does not reverse it
-            elif w < 0.0 or drive < -tc:
-                w1 = (drive + tc) * inv_damp
-                w = w1 + (w - w1) * decay
-                if w > 0.0:
-                    w = 0.0
-            th += 0.5 * dt_s * (w + speeds[i])
-            speeds[i] = w
-            angles[i] = th
-        d0 = angles[0] - commands[0]
-        d1 = angles[1] - commands[1]
-        d2 = angles[2] - commands[2]
+        c0, c1, c2 = latched
+        if f > 0.0:
+            n0, n1, n2 = commands
+            latched[0] = n0
+            latched[1] = n1
+            latched[2] = n2
+            c0 += f * (n0 - c0)
+            c1 += f * (n1 - c1)
+            c2 += f * (n2 - c2)
+        h = 0.5 * dt_s
+        a0, w0 = _servo_tick(c0, angles[0], speeds[0], db, kp, tau0, tc, decay, inv_damp, h)
+        a1, w1 = _servo_tick(c1, angles[1], speeds[1], db, kp, tau0, tc, decay, inv_damp, h)
+        a2, w2 = _servo_tick(c2, angles[2], speeds[2], db, kp, tau0, tc, decay, inv_damp, h)
+        angles[0] = a0
+        angles[1] = a1
+        angles[2] = a2
+        speeds[0] = w0
+        speeds[1] = w1
+        speeds[2] = w2
+        d0 = a0 - commands[0]
+        d1 = a1 - commands[1]
+        d2 = a2 - commands[2]
         jr = self._jr
         jp = self._jp
         now = (
