@@ -148,7 +148,7 @@ def test_the_model_tilt_is_the_command_plus_the_jacobian_of_the_motor_error() ->
     assert abs(model.roll - 0.01) < 1e-15 and abs(model.pitch + 0.02) < 1e-15  # rad
 
 
-def test_the_latch_model_is_built_only_when_asked_and_never_for_dc() -> None:
+def test_the_latch_model_is_built_only_when_asked_never_for_dc_or_two_imus() -> None:
     assert control_step_from_config(config_from_mapping({})).latch_model is None
     on = config_from_mapping({"controller": {"servo_latch_model": True}})
     step = control_step_from_config(on)
@@ -178,6 +178,10 @@ def test_the_latch_model_is_built_only_when_asked_and_never_for_dc() -> None:
     assert step.base_level_kp == c.servo_level_kp
     dc = config_from_mapping({"motor": {"model": "dc"}, "controller": {"servo_latch_model": True}})
     assert control_step_from_config(dc, voltage_limit_v=12.0).latch_model is None
+    two = config_from_mapping(
+        {"controller": {"servo_latch_model": True}, "base_imu": {"enabled": True}}
+    )
+    assert control_step_from_config(two).latch_model is None
 
 
 def test_the_phase_is_held_on_a_still_base() -> None:

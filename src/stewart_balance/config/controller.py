@@ -134,10 +134,13 @@ class ControllerConfig:
     )
     servo_latch_model: bool = setting(
         False,
-        "Servos, platform IMU alone: the latch-aware servo model (per motor: commands latched "
-        "at the PWM frame boundaries estimated from the gyro, then the servo's dead band, P "
-        "drive, torque-speed line and inertia) instead of the delay + lag model; with the "
-        "servo_latch_* prediction settings (docs/control.md).",
+        "Servos, platform IMU alone (not with the base IMU), with latency_compensation: the "
+        "latch-aware servo model (per motor: commands latched at the PWM frame boundaries "
+        "estimated from the gyro, then the servo's dead band, P drive, torque-speed line and "
+        "inertia) with the servo_latch_* prediction settings, once the frame phase is known; "
+        "until then, and after overruns and restarts, the delay + lag model. Off: it met 5 % "
+        "on vehicle (3.4 %) but regressed a 12° proportional band and three fault-matrix "
+        "cases (docs/control.md).",
     )
     servo_frame_period_s: float = setting(
         0.020,

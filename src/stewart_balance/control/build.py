@@ -67,8 +67,10 @@ def control_step_from_config(
     tracker = not dc and c.latency_compensation and c.servo_base_tracker_tau_s > 0.0
     # The latch model (servos, platform IMU alone, with prediction) takes over with its own
     # prediction settings once its frame phase is known; until then the step is as above.
+    # Not with the base IMU: step_two_imus keeps the delay + lag model, and the latch
+    # model's clock would only run on its fallback ticks.
     latch = None
-    if not dc and c.servo_latch_model and c.latency_compensation:
+    if not dc and c.servo_latch_model and c.latency_compensation and not bi.enabled:
         latch = latch_model_from_config(cfg)
     # The feed-forward paths invert the motors' identified response; the base IMU's
     # readings are late by its DLPF's group delay, the oracle's not at all.
