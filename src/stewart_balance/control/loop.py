@@ -112,6 +112,10 @@ class ControlStep:
     used when no motor angles are measured (servos); with measured angles (DC motors
     with encoders) the mechanism tilt comes from them through the leg Jacobian;
     ``max_tilt_rad`` largest commanded mechanism tilt; ``heave_m`` operating heave (m).
+    ``latch_model``: the latch-aware servo model (control/mechanism.py ServoLatchModel) or
+    None; while it is trusted the step uses its tilt and ``latch_prediction`` = (T s, K s²,
+    tracker time constant s, P term rad/rad) instead of ``latency_s``,
+    ``prediction_accel_s2``, ``base_tracker_tau_s`` and ``base_level_kp``.
     Sample screening (docs/faults.md): ``acc_full_scale_m_s2``, ``gyro_full_scale_rad_s``
     the configured ranges; ``stuck_ticks`` repeats that make a stuck sensor;
     ``imu_timeout_s`` (s) without data before the home pose; ``jump_gyro_rad_s2`` the
@@ -443,19 +447,7 @@ class ControlStep:
         elif lm is None:  # servos: the model follows the commanded tilt
             mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
         else:  # servos, the latch-aware model (its frame estimate reads the gyro)
-            lm.follow(
-                self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, gx, gy, True, dt_s
-            )
-            # Until the frame phase is known (and after overruns), the delay + lag model
-            # and its prediction; the latch model keeps following all the time.
-            mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
-            on = lm.trusted
-            if on != self._latch_on:
-                self._use_latch_model(on)
-            if on:
-                mech.roll = lm.roll
-                mech.pitch = lm.pitch
-                mech.yaw = lm.yaw
+            self._follow_latch(lm, gx, gy, True, dt_s)
 
         # The base, inferred from the platform IMU and the mechanism pose.
         if self.levelling == LEVELLING_EXACT:
@@ -1055,7 +1047,20 @@ class ControlStep:
         if lm is None:
             self.mechanism.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
             return
-        lm.follow(self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, 0.0, 0.0, False, dt_s)
+        self._follow_latch(lm, 0.0, 0.0, False, dt_s)
+
+    def _follow_latch(
+        self, lm: ServoLatchModel, gx: float, gy: float, have_rate: bool, dt_s: float
+    ) -> None:
+        """The servo path with the latch model: it follows the motor commands (its frame
+        estimate reads the gyro's gx, gy in rad/s if ``have_rate``), and so does the delay +
+        lag model; the mechanism tilt is the latch model's while it is trusted (the frame
+        phase known, no overrun or restart in the last OFF_PERIOD_HOLD_S), with its
+        prediction settings, else the delay + lag model's with theirs.  While trusted the
+        delay + lag model's tilt is overwritten each tick, so a fall-back starts from it."""
+        lm.follow(
+            self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, gx, gy, have_rate, dt_s
+        )
         m = self.mechanism
         m.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
         on = lm.trusted
