@@ -18,7 +18,7 @@ import math
 
 from stewart_balance.control import flags as _flags
 from stewart_balance.control.levelling import base_tilt_from_platform, mechanism_tilt_for_level
-from stewart_balance.control.mechanism import MechanismEstimate
+from stewart_balance.control.mechanism import MechanismEstimate, ServoLatchModel
 from stewart_balance.control.pid import Pid
 from stewart_balance.errors import UnreachablePoseError
 from stewart_balance.estimation.flags import ACC_REJECTED
@@ -112,6 +112,10 @@ class ControlStep:
     used when no motor angles are measured (servos); with measured angles (DC motors
     with encoders) the mechanism tilt comes from them through the leg Jacobian;
     ``max_tilt_rad`` largest commanded mechanism tilt; ``heave_m`` operating heave (m).
+    ``latch_model``: the latch-aware servo model (control/mechanism.py ServoLatchModel) or
+    None; while it is trusted the step uses its tilt and ``latch_prediction`` = (T s, K s²,
+    tracker time constant s, P term rad/rad) instead of ``latency_s``,
+    ``prediction_accel_s2``, ``base_tracker_tau_s`` and ``base_level_kp``.
     Sample screening (docs/faults.md): ``acc_full_scale_m_s2``, ``gyro_full_scale_rad_s``
     the configured ranges; ``stuck_ticks`` repeats that make a stuck sensor;
     ``imu_timeout_s`` (s) without data before the home pose; ``jump_gyro_rad_s2`` the
@@ -204,6 +208,10 @@ class ControlStep:
         "_acc_clip_left_s",
         "_acc",
         "_coast_fade_s",
+        "latch_model",
+        "latch_prediction",
+        "_pre_latch",
+        "_latch_on",
     )
 
     def __init__(
@@ -249,8 +257,14 @@ class ControlStep:
         jump_gyro_rad_s2: float = JUMP_GYRO_RAD_S2,
         acc_gate_m_s2: float = ACC_GATE_M_S2,
         acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
+        latch_model: ServoLatchModel | None = None,
+        latch_prediction: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
     ) -> None:
         self.geometry = geometry
+        self.latch_model = latch_model
+        self.latch_prediction = latch_prediction
+        self._pre_latch = (latency_s, prediction_accel_s2, base_tracker_tau_s, base_level_kp)
+        self._latch_on = False
         self.estimator = estimator
         self.pids = pids
         self.levelling = levelling
@@ -344,6 +358,10 @@ class ControlStep:
         self.cmd_pitch = 0.0
         self.cmd_yaw = 0.0
         self.mechanism.reset()
+        lm = self.latch_model
+        if lm is not None:
+            lm.reset(not in_motion)
+            self._use_latch_model(False)
         self.setpoints = (home, home, home)
         if self.pids is not None:
             for pid in self.pids:
@@ -423,10 +441,13 @@ class ControlStep:
         self.est_roll = roll
         self.est_pitch = pitch
         mech = self.mechanism
-        if motor_angles_rad is None:  # servos: the model follows the commanded tilt
-            mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
-        else:
+        lm = self.latch_model
+        if motor_angles_rad is not None:
             self._mechanism_from_encoders(motor_angles_rad)
+        elif lm is None:  # servos: the model follows the commanded tilt
+            mech.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+        else:  # servos, the latch-aware model (its frame estimate reads the gyro)
+            self._follow_latch(lm, gx, gy, True, dt_s)
 
         # The base, inferred from the platform IMU and the mechanism pose.
         if self.levelling == LEVELLING_EXACT:
@@ -1002,9 +1023,53 @@ class ControlStep:
         self.flags = flags
         return self.commands
 
+    def _use_latch_model(self, on: bool) -> None:
+        """The prediction's settings (T, K, tracker, P term) of the latch model once its frame
+        phase is known (``on``), else those the delay + lag model stands in with."""
+        if on == self._latch_on:
+            return
+        t, k, tau, kp = self.latch_prediction if on else self._pre_latch
+        self.latency_s = t
+        self.prediction_accel_s2 = k
+        if tau > 0.0 and self.base_tracker_tau_s <= 0.0:
+            # from the filtered differences to the tracker: it starts at the inferred base
+            self._trk_roll = self.base_roll
+            self._trk_pitch = self.base_pitch
+        self.base_tracker_tau_s = tau
+        self._trk_dt = 0.0  # the gains follow the time constant
+        self.base_level_kp = kp
+        self._latch_on = on
+
     def _advance_mechanism_model(self, dt_s: float) -> None:
-        """The servo path: the mechanism model follows the commanded tilt."""
-        self.mechanism.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+        """The servo path: the mechanism model follows the commanded tilt (the latch-aware
+        model, if any, without a gyro reading: its frame clock runs on)."""
+        lm = self.latch_model
+        if lm is None:
+            self.mechanism.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+            return
+        self._follow_latch(lm, 0.0, 0.0, False, dt_s)
+
+    def _follow_latch(
+        self, lm: ServoLatchModel, gx: float, gy: float, have_rate: bool, dt_s: float
+    ) -> None:
+        """The servo path with the latch model: it follows the motor commands (its frame
+        estimate reads the gyro's gx, gy in rad/s if ``have_rate``), and so does the delay +
+        lag model; the mechanism tilt is the latch model's while it is trusted (the frame
+        phase known, no overrun or restart in the last OFF_PERIOD_HOLD_S), with its
+        prediction settings, else the delay + lag model's with theirs.  While trusted the
+        delay + lag model's tilt is overwritten each tick, so a fall-back starts from it."""
+        lm.follow(
+            self.commands, self.cmd_roll, self.cmd_pitch, self.cmd_yaw, gx, gy, have_rate, dt_s
+        )
+        m = self.mechanism
+        m.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
+        on = lm.trusted
+        if on != self._latch_on:
+            self._use_latch_model(on)
+        if on:
+            m.roll = lm.roll
+            m.pitch = lm.pitch
+            m.yaw = lm.yaw
 
     def _mechanism_from_encoders(self, angles: tuple[float, ...]) -> None:
         """The DC path: the mechanism tilt from the encoders."""
