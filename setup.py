@@ -34,6 +34,8 @@ COMPILED_MODULES = [
     "src/stewart_balance/control/pid.py",
     "src/stewart_balance/control/levelling.py",
     "src/stewart_balance/control/mechanism.py",
+    "src/stewart_balance/control/frame_phase.py",
+    "src/stewart_balance/control/servo_latch.py",
     "src/stewart_balance/control/loop.py",
     "src/stewart_balance/actuators/shaft.py",
     "src/stewart_balance/actuators/servo.py",

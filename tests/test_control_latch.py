@@ -1,5 +1,6 @@
-"""The latch-aware servo model (control/mechanism.py ``FramePhaseEstimate`` and
-``ServoLatchModel``, ``[controller] servo_latch_model``; docs/control.md, issue #4)."""
+"""The latch-aware servo model (control/frame_phase.py ``FramePhaseEstimate``,
+control/servo_latch.py ``ServoLatchModel``, ``[controller] servo_latch_model``;
+docs/control.md, issue #4)."""
 
 import itertools
 import math
@@ -12,7 +13,8 @@ from hypothesis import strategies as st
 from stewart_balance.actuators.servo import ServoMotor
 from stewart_balance.config import config_from_mapping
 from stewart_balance.control.build import control_step_from_config
-from stewart_balance.control.mechanism import FramePhaseEstimate, ServoLatchModel
+from stewart_balance.control.frame_phase import FramePhaseEstimate
+from stewart_balance.control.servo_latch import ServoLatchModel
 from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.sim.simulator import simulate
 

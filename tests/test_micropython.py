@@ -50,6 +50,8 @@ CORE_MODULES = (
     "stewart_balance.control.pid",
     "stewart_balance.control.levelling",
     "stewart_balance.control.mechanism",
+    "stewart_balance.control.frame_phase",
+    "stewart_balance.control.servo_latch",
     "stewart_balance.control.loop",
 )
 # What fails on MicroPython 1.27 with the files unchanged, and why (see docs/micropython.md).
@@ -237,12 +239,21 @@ def write_replay_job(workdir: Path, step: Any, args: list[tuple[Any, ...]]) -> N
         add("geometry", name, getattr(g, name))
     for name in type(est).__slots__:
         add("estimator", name, getattr(est, name))
+    subs = ("geometry", "estimator", "pids", "base_estimator", "mechanism", "latch_model")
     for name in type(step).__slots__:
-        if name not in ("geometry", "estimator", "pids", "base_estimator", "mechanism"):
+        if name not in subs:
             add("step", name, getattr(step, name))
     for name in type(step.mechanism).__slots__:
         if name != "geometry":
             add("mechanism", name, getattr(step.mechanism, name))
+    lm = step.latch_model
+    if lm is not None:  # the latch-aware servo model and its frame-phase estimate
+        lines.append("latch on")
+        for name in type(lm.frame).__slots__:
+            add("frame", name, getattr(lm.frame, name))
+        for name in type(lm).__slots__:
+            if name != "frame":
+                add("latch", name, getattr(lm, name))
     if step.pids:
         p = step.pids[0]
         for name in ("kp", "ki", "kd", "tf_s", "out_min", "out_max", "rate_max", "anti_windup"):
@@ -360,6 +371,68 @@ def test_micropython_dc_commands_equal_cpython(
     docs/micropython.md)."""
     worst = compare(node, tmp_path, replay_modules, variant, estimator)
     assert max(worst.values()) < TOL, worst
+
+
+def test_micropython_latch_model_equals_cpython(
+    node: str, tmp_path: Path, replay_modules: list[str]
+) -> None:
+    """The latch-aware servo model (control/frame_phase.py, control/servo_latch.py) on both
+    interpreters, driven by the commands and gyro of a recorded `vehicle` run with it on:
+    the model's tilt, the latch time and the contrast to 1e-9, locked and trusted on every
+    tick.  Alone, not inside the step: the step with this model is not stable without its
+    plant (a replay has none: a 1e-12 rad/s change of one gyro sample moves its commands by
+    up to 2 rad hundreds of ticks later, on CPython alone; docs/control.md), so an ulp of
+    libm difference would be compared after that amplification, not the arithmetic."""
+    cfg = Config()
+    cfg = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, calibrate_s=0.0))
+    step, args, _ = record_closed_loop(cfg, "servo_latch", TICKS)
+    assert step.latch_model is not None
+    # The model's inputs in the run: last tick's commands and commanded tilt, this tick's
+    # gyro (the CPython replay of the step gives the commanded tilt per tick).
+    step.reset()
+    rows: list[float] = []
+    prev = (step.commands, step.cmd_roll, step.cmd_pitch)
+    for a in args:
+        rows += [*prev[0], prev[1], prev[2], a[3], a[4], a[7]]
+        c = step.step(*a)
+        prev = (c, step.cmd_roll, step.cmd_pitch)
+    outs = {}
+    for side in ("cpython", "micropython"):
+        d = tmp_path / side
+        d.mkdir()
+        write_replay_job(d, step, args)
+        (d / "latch_inputs.bin").write_bytes(struct.pack(f"<{len(rows)}d", *rows))
+    _load_core_replay().replay_latch(str(tmp_path / "cpython"))
+    mp_dir = tmp_path / "micropython"
+    files = core_files(replay_modules)
+    files["/lib/core_replay.py"] = MP_DIR / "core_replay.py"
+    for name in ("spec.txt", "params.bin", "latch_inputs.bin"):
+        files[f"/data/{name}"] = mp_dir / name
+    code = (
+        "import sys\n"
+        "sys.path.insert(0, '/lib')\n"
+        "import core_replay\n"
+        "print(core_replay.replay_latch('/data'))\n"
+    )
+    proc = run_micropython(
+        node, tmp_path, files, code, {"/data/latch_outputs.bin": mp_dir / "latch_outputs.bin"}
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == [str(TICKS)]
+    for side in ("cpython", "micropython"):
+        data = (tmp_path / side / "latch_outputs.bin").read_bytes()
+        flat = struct.unpack(f"<{len(data) // 8}d", data)
+        outs[side] = [flat[i : i + 6] for i in range(0, len(flat), 6)]
+    cpy, mpy = outs["cpython"], outs["micropython"]
+    assert len(cpy) == len(mpy) == TICKS
+    assert sum(r[5] for r in cpy) > TICKS / 4  # the model is in use for a good part of it
+    worst = [0.0, 0.0, 0.0, 0.0]
+    for k, (a, b) in enumerate(zip(cpy, mpy, strict=True)):
+        assert (a[4], a[5]) == (b[4], b[5]), (k, "locked/trusted", a[4:], b[4:])
+        for c in range(4):
+            worst[c] = max(worst[c], abs(a[c] - b[c]))
+    print("latch model", worst)
+    assert max(worst) < TOL, worst  # rad, rad, s, contrast (dimensionless)
 
 
 class _UlpMath:

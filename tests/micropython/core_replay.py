@@ -4,8 +4,9 @@ The same file runs in both interpreters (tests/test_micropython.py), so the two 
 execute identical code around the project's modules.  Files in ``workdir``:
 
 - ``spec.txt``: ``estimator NAME`` (gravity, kalman, complementary), ``motors servo|dc``,
-  then one line per parameter, ``param OBJ NAME KIND COUNT`` with OBJ one of geometry,
-  step, estimator, pid and KIND f (float), i (int) or b (bool) for a scalar, F, I or B
+  ``latch on`` with the latch-aware servo model, then one line per parameter,
+  ``param OBJ NAME KIND COUNT`` with OBJ one of geometry, step, estimator, mechanism, pid,
+  frame, latch and KIND f (float), i (int) or b (bool) for a scalar, F, I or B
   for a tuple; the values are read in order from ``params.bin``;
 - ``params.bin``: those values as little-endian doubles;
 - ``inputs.bin``: per tick ax, ay, az, gx, gy, gz, dt (and three motor angles for dc);
@@ -30,8 +31,10 @@ def _doubles(path):
 
 def import_core():
     """Import every module the replay needs (the per-tick core only)."""
+    from stewart_balance.control.frame_phase import FramePhaseEstimate
     from stewart_balance.control.loop import ControlStep
     from stewart_balance.control.pid import Pid
+    from stewart_balance.control.servo_latch import ServoLatchModel
     from stewart_balance.estimation.complementary import ComplementaryFilter
     from stewart_balance.estimation.gravity import GravityFilter
     from stewart_balance.estimation.kalman import KalmanTilt
@@ -42,13 +45,22 @@ def import_core():
         "kalman": KalmanTilt,
         "complementary": ComplementaryFilter,
     }
+    estimators["_latch"] = (FramePhaseEstimate, ServoLatchModel)
     return ControlStep, Pid, Geometry, estimators
 
 
 def _read_spec(workdir):
     values = _doubles(workdir + "/params.bin")
     head = {}
-    params = {"geometry": {}, "step": {}, "estimator": {}, "pid": {}, "mechanism": {}}
+    params = {
+        "geometry": {},
+        "step": {},
+        "estimator": {},
+        "pid": {},
+        "mechanism": {},
+        "frame": {},
+        "latch": {},
+    }
     i = 0
     with open(workdir + "/spec.txt") as f:
         for line in f:
@@ -71,16 +83,8 @@ def _read_spec(workdir):
     return head, params
 
 
-def replay(workdir):
-    """Run the recorded ticks; writes outputs.bin and returns the number of ticks."""
-    ControlStep, Pid, Geometry, estimators = import_core()
-    head, params = _read_spec(workdir)
-    return _replay(workdir, head, params, ControlStep, Pid, Geometry, estimators)
-
-
-def _replay(workdir, head, params, ControlStep, Pid, Geometry, estimators):
-    g = params["geometry"]
-    geom = Geometry(
+def _geometry(Geometry, g):
+    return Geometry(
         g["base_radius_m"],
         g["platform_radius_m"],
         g["crank_length_m"],
@@ -90,6 +94,31 @@ def _replay(workdir, head, params, ControlStep, Pid, Geometry, estimators):
         g["motor_max_rad"],
         g["home_motor_angle_rad"],
     )
+
+
+def _latch_model(estimators, geom, params):
+    """The latch-aware servo model and its frame-phase estimate, as recorded."""
+    FramePhaseEstimate, ServoLatchModel = estimators["_latch"]
+    frame = FramePhaseEstimate()
+    for name, v in params["frame"].items():
+        setattr(frame, name, v)
+    frame.reset()
+    latch = ServoLatchModel(geom, params["step"]["heave_m"], frame)
+    for name, v in params["latch"].items():
+        setattr(latch, name, v)
+    latch.reset()
+    return latch
+
+
+def replay(workdir):
+    """Run the recorded ticks; writes outputs.bin and returns the number of ticks."""
+    ControlStep, Pid, Geometry, estimators = import_core()
+    head, params = _read_spec(workdir)
+    return _replay(workdir, head, params, ControlStep, Pid, Geometry, estimators)
+
+
+def _replay(workdir, head, params, ControlStep, Pid, Geometry, estimators):
+    geom = _geometry(Geometry, params["geometry"])
     est = estimators[head["estimator"]]()
     for name, v in params["estimator"].items():
         setattr(est, name, v)
@@ -112,7 +141,8 @@ def _replay(workdir, head, params, ControlStep, Pid, Geometry, estimators):
             )
             for _ in range(3)
         )
-    step = ControlStep(geom, est, pids)
+    latch = _latch_model(estimators, geom, params) if head.get("latch") == "on" else None
+    step = ControlStep(geom, est, pids, latch_model=latch)
     for name, v in params["step"].items():
         setattr(step, name, v)
     for name, v in params["mechanism"].items():
@@ -143,5 +173,40 @@ def _replay(workdir, head, params, ControlStep, Pid, Geometry, estimators):
             float(step.flags),
         )
     with open(workdir + "/outputs.bin", "wb") as f:
+        f.write(out)
+    return ticks
+
+
+LATCH_OUTPUTS_PER_TICK = 6
+
+
+def replay_latch(workdir):
+    """The latch-aware servo model alone (frame-phase estimate and per-servo model) on the
+    inputs of ``latch_inputs.bin``: per tick the three motor commands, the commanded roll
+    and pitch, gx, gy and dt.  Writes ``latch_outputs.bin``: per tick the model's roll and
+    pitch, the estimated latch time, the contrast, locked and trusted (as doubles).  Returns
+    the number of ticks."""
+    _, _, Geometry, estimators = import_core()
+    _, params = _read_spec(workdir)
+    geom = _geometry(Geometry, params["geometry"])
+    latch = _latch_model(estimators, geom, params)
+    frame = latch.frame
+    data = _doubles(workdir + "/latch_inputs.bin")
+    width = 8
+    out = bytearray()
+    ticks = len(data) // width
+    for k in range(ticks):
+        r = data[k * width : (k + 1) * width]
+        latch.follow((r[0], r[1], r[2]), r[3], r[4], 0.0, r[5], r[6], True, r[7])
+        out += struct.pack(
+            "<6d",
+            latch.roll,
+            latch.pitch,
+            frame.latch_s,
+            frame.contrast,
+            float(frame.locked),
+            float(latch.trusted),
+        )
+    with open(workdir + "/latch_outputs.bin", "wb") as f:
         f.write(out)
     return ticks

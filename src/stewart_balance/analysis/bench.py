@@ -61,23 +61,26 @@ Sample = tuple[float, float, float, float, float, float]
 GRAVITY_M_S2 = 9.80665
 
 
-VARIANTS = ("servo", "dc", "dc_kalman", "paper_kalman_dc")
+VARIANTS = ("servo", "servo_latch", "dc", "dc_kalman", "paper_kalman_dc")
 # Timed with ControlStep.step_two_imus (both IMUs, docs/base_imu.md), not ControlStep.step.
 TWO_IMU_VARIANTS = ("servo_base_imu",)
 
 
 def variant_config(cfg: Config, variant: str) -> tuple[Config, str | None]:
     """(config, estimator override) of a control-step variant: ``servo`` and ``dc`` (the
-    configured estimator), ``dc_kalman`` (the paper's TKJ filter) and ``paper_kalman_dc``
+    configured estimator), ``servo_latch`` (servos with the latch-aware servo model),
+    ``dc_kalman`` (the paper's TKJ filter) and ``paper_kalman_dc``
     (the paper's whole loop: Kalman, DC motors, eqs. (1)-(2) small-angle levelling)."""
     import dataclasses
 
     if variant not in VARIANTS + TWO_IMU_VARIANTS:
         known = ", ".join(VARIANTS + TWO_IMU_VARIANTS)
         raise ValueError(f"unknown variant {variant!r}; known: {known}")
-    servo = variant in ("servo", "servo_base_imu")
+    servo = variant in ("servo", "servo_latch", "servo_base_imu")
     motor = dataclasses.replace(cfg.motor, model="servo" if servo else "dc")
     ctrl = cfg.controller
+    if variant == "servo_latch":
+        ctrl = dataclasses.replace(ctrl, servo_latch_model=True)
     if variant == "paper_kalman_dc":
         ctrl = dataclasses.replace(ctrl, levelling="paper")
     base_imu = dataclasses.replace(cfg.base_imu, enabled=variant in TWO_IMU_VARIANTS)

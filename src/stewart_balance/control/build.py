@@ -9,9 +9,10 @@ import math
 from stewart_balance.config import Config
 from stewart_balance.config.base_imu import feed_forward_prediction
 from stewart_balance.config.filter import CalibrationConfig
+from stewart_balance.control.frame_phase import FramePhaseEstimate
 from stewart_balance.control.loop import LEVELLING_EXACT, LEVELLING_PAPER, ControlStep
-from stewart_balance.control.mechanism import FramePhaseEstimate, ServoLatchModel
 from stewart_balance.control.pid import ANTI_WINDUP_BACK_CALCULATION, ANTI_WINDUP_CLAMP, Pid
+from stewart_balance.control.servo_latch import ServoLatchModel
 from stewart_balance.estimation.factory import make_estimator
 from stewart_balance.kinematics.rotation import rotation_from_euler
 

@@ -18,8 +18,9 @@ import math
 
 from stewart_balance.control import flags as _flags
 from stewart_balance.control.levelling import base_tilt_from_platform, mechanism_tilt_for_level
-from stewart_balance.control.mechanism import MechanismEstimate, ServoLatchModel
+from stewart_balance.control.mechanism import MechanismEstimate
 from stewart_balance.control.pid import Pid
+from stewart_balance.control.servo_latch import ServoLatchModel
 from stewart_balance.errors import UnreachablePoseError
 from stewart_balance.estimation.flags import ACC_REJECTED
 from stewart_balance.kinematics.geometry import Geometry
@@ -112,7 +113,7 @@ class ControlStep:
     used when no motor angles are measured (servos); with measured angles (DC motors
     with encoders) the mechanism tilt comes from them through the leg Jacobian;
     ``max_tilt_rad`` largest commanded mechanism tilt; ``heave_m`` operating heave (m).
-    ``latch_model``: the latch-aware servo model (control/mechanism.py ServoLatchModel) or
+    ``latch_model``: the latch-aware servo model (control/servo_latch.py ServoLatchModel) or
     None; while it is trusted the step uses its tilt and ``latch_prediction`` = (T s, K s²,
     tracker time constant s, P term rad/rad) instead of ``latency_s``,
     ``prediction_accel_s2``, ``base_tracker_tau_s`` and ``base_level_kp``.

@@ -1,0 +1,259 @@
+"""The latch-aware servo model: each servo after the PWM latch, per motor (per-tick core).
+
+The commands are latched at the frame boundaries that control/frame_phase.py estimates, then
+each servo's own position loop (dead band, P drive, torque–speed line, friction, inertia) is
+followed one step per tick, as actuators/servo.py simulates it but in its own code.  Off by
+default (``[controller] servo_latch_model``); docs/control.md says why and what it measured.
+Plain ``math``.
+"""
+
+import math
+
+from stewart_balance.control.frame_phase import FramePhaseEstimate
+from stewart_balance.control.mechanism import inverse_leg_jacobian
+from stewart_balance.errors import ConfigError
+from stewart_balance.kinematics.geometry import Geometry
+
+
+def _servo_tick(
+    c: float,
+    th: float,
+    w: float,
+    db: float,
+    kp: float,
+    tau0: float,
+    tc: float,
+    decay: float,
+    inv_damp: float,
+    half_dt: float,
+) -> tuple[float, float]:
+    """One servo over one tick (ServoLatchModel.follow): target ``c``, angle ``th`` (rad),
+    speed ``w`` (rad/s) → (angle, speed) at its end.  Dead band ``db`` (rad), P gain
+    ``kp`` (1/rad), τ0 and Coulomb friction τc (N·m), the speed's decay over the tick and
+    1/(τ0/ω0 + b) (rad/(N·m·s)), half the tick (s)."""
+    e = c - th
+    duty = kp * e if (e > db or e < -db) else 0.0
+    if duty > 1.0:
+        duty = 1.0
+    elif duty < -1.0:
+        duty = -1.0
+    # J·dω/dt = τ0·duty − τc·sgn ω − (τ0/ω0 + b)·ω: exact over the tick for the duty held
+    # (the speed's time constant, 13 ms, is not many ticks); the angle by the trapezoid.
+    drive = tau0 * duty
+    w_new = w
+    if w > 0.0 or (w == 0.0 and drive > tc):
+        w_end = (drive - tc) * inv_damp
+        w_new = w_end + (w - w_end) * decay
+        if w_new < 0.0:
+            w_new = 0.0  # Coulomb friction stops it; it does not reverse it
+    elif w < 0.0 or drive < -tc:
+        w_end = (drive + tc) * inv_damp
+        w_new = w_end + (w - w_end) * decay
+        if w_new > 0.0:
+            w_new = 0.0
+    return th + half_dt * (w + w_new), w_new
+
+
+# After a tick longer or shorter than the period by more than 1 %, and after a reset, the
+# latch model is not trusted for this long (s; ServoLatchModel.follow): the fault matrix's
+# sustained overrun left the 3° band with it (4.0°), inside it with the delay + lag model
+# (0.7°); after the safe pose its prediction restarted with a 5° swing.
+OFF_PERIOD_HOLD_S = 0.5
+
+
+class ServoLatchModel:
+    """Three servos as the control step believes them: latched commands, then each servo's
+    own loop (per motor, one integration step per tick).
+
+    At each (estimated) frame boundary the three motor commands of the last tick are
+    latched; then, as actuators/servo.py models the servo (docs/motors.md): no drive inside
+    the dead band ±``dead_band_rad`` of position error, duty = e/``proportional_band_rad``
+    within ±1 beyond it, motor torque τ0·(duty − ω/ω0) within ±τ0 (τ0, ω0 from the
+    datasheet's stall torque ``stall_torque_nm`` and no-load speed ``no_load_speed_rad_s``
+    after the friction), viscous ``viscous_nms_rad`` and Coulomb ``coulomb_nm`` friction on
+    the output-side inertia ``inertia_kgm2``; one step per tick, exact for the speed with
+    the duty held over the tick (the speed's time constant J/(τ0/ω0 + b) is 13 ms, the P
+    loop's ω_n ≈ 55 rad/s: ω_n·dt ≈ 0.11 at 500 Hz), the angle by the trapezoid rule; a
+    latch inside the tick drives towards the tick's mean command.  The model's tilt is the commanded
+    tilt plus J⁻¹·(θ_model − θ_commanded), J the leg Jacobian at home (fixed: the error is
+    second order in the tracking error and the tilt), shown ``output_delay_ticks`` late
+    (the attitude estimate's own delay).  Parameters in SI; ``frame`` the
+    :class:`FramePhaseEstimate` that says when the latch is.
+    """
+
+    __slots__ = (
+        "frame",
+        "dead_band_rad",
+        "kp",
+        "tau0",
+        "inv_w0",
+        "inv_inertia",
+        "viscous",
+        "coulomb",
+        "output_delay_ticks",
+        "roll",
+        "pitch",
+        "yaw",
+        "home",
+        "angles",
+        "speeds",
+        "latched",
+        "_jr",
+        "_jp",
+        "_ring",
+        "_ring_i",
+        "_dt",
+        "_decay",
+        "_inv_damp",
+        "trusted",
+        "_dt0",
+        "_off_s",
+    )
+
+    def __init__(
+        self,
+        geometry: Geometry,
+        heave_m: float,
+        frame: FramePhaseEstimate,
+        no_load_speed_rad_s: float = math.pi / 3.0 / 0.17,
+        stall_torque_nm: float = 9.4 * 0.0980665,
+        dead_band_rad: float = math.radians(0.45),
+        proportional_band_rad: float = math.radians(9.0),
+        inertia_kgm2: float = 2.0e-3,
+        viscous_nms_rad: float = 0.005,
+        coulomb_nm: float = 0.02,
+        output_delay_ticks: int = 2,
+    ) -> None:
+        self.frame = frame
+        self.dead_band_rad = dead_band_rad
+        self.kp = 1.0 / proportional_band_rad
+        tau0 = stall_torque_nm + coulomb_nm
+        self.tau0 = tau0
+        self.inv_w0 = (stall_torque_nm - viscous_nms_rad * no_load_speed_rad_s) / (
+            tau0 * no_load_speed_rad_s
+        )
+        self.inv_inertia = 1.0 / inertia_kgm2
+        # the speed's damping: the motor line's slope and the viscous friction, N·m·s/rad
+        self._inv_damp = 1.0 / (tau0 * self.inv_w0 + viscous_nms_rad)
+        self._dt = 0.0
+        self._decay = 1.0
+        self.viscous = viscous_nms_rad
+        self.coulomb = coulomb_nm
+        self.output_delay_ticks = max(0, int(output_delay_ticks))
+        self.home = geometry.home_motor_angle_rad
+        ji = inverse_leg_jacobian(geometry, 0.0, 0.0, heave_m)
+        if ji is None:
+            raise ConfigError(
+                "controller.heave_m", heave_m, "a heave whose level pose has a leg Jacobian"
+            )
+        self._jr = ji[1]
+        self._jp = ji[2]
+        self.reset()
+
+    def _set_dt(self, dt_s: float) -> None:
+        """The speed's decay over one tick of dt_s (s)."""
+        self._dt = dt_s
+        self._decay = math.exp(-dt_s * self.inv_inertia / self._inv_damp)
+
+    def reset(self, frame_too: bool = True) -> None:
+        """At rest at home; ``frame_too``: the frame estimate restarted as well (not after
+        the safe pose: the PWM generator ran on)."""
+        h = self.home
+        self.angles = [h, h, h]
+        self.speeds = [0.0, 0.0, 0.0]
+        self.latched = [h, h, h]
+        self.roll = 0.0
+        self.pitch = 0.0
+        self.yaw = 0.0
+        self._ring = [(0.0, 0.0, 0.0)] * (self.output_delay_ticks + 1)
+        self._ring_i = 0
+        self.trusted = False
+        self._dt0 = 0.0
+        # after a restart (the safe pose) the delay + lag model first, as after an overrun
+        self._off_s = OFF_PERIOD_HOLD_S
+        if frame_too:
+            self.frame.reset()
+
+    def follow(
+        self,
+        commands: tuple[float, ...],
+        cmd_roll: float,
+        cmd_pitch: float,
+        cmd_yaw: float,
+        gx: float,
+        gy: float,
+        have_rate: bool,
+        dt_s: float,
+    ) -> None:
+        """Advance by dt_s (s) under the motor ``commands`` (rad) sent last tick, which
+        correspond to the commanded tilt (rad); gx, gy (rad/s) the platform gyro for the
+        frame estimate (``have_rate`` False: none this tick)."""
+        if not dt_s > 0.0:
+            return
+        # Off-period ticks (overruns): the output delay is counted in ticks of the period
+        # and the frame statistic skips them, so the model is not trusted until
+        # OFF_PERIOD_HOLD_S of period ticks have passed (the control step falls back).
+        period = self._dt0
+        if period == 0.0:
+            self._dt0 = period = dt_s
+        if abs(dt_s - period) > 0.01 * period:
+            self._off_s = OFF_PERIOD_HOLD_S
+        elif self._off_s > 0.0:
+            self._off_s -= dt_s
+        self.trusted = self.frame.locked and self._off_s <= 0.0
+        latched = self.latched
+        # A latch at share 1 − f of the tick: this tick's single step drives towards the
+        # mean command over it, old + f·(new − old) (a fast move would otherwise be a
+        # fraction of a tick early or late, up to 0.7° at the servo's top speed).
+        f = self.frame.advance(gx, gy, have_rate, dt_s)
+        angles = self.angles
+        speeds = self.speeds
+        db = self.dead_band_rad
+        kp = self.kp
+        tau0 = self.tau0
+        tc = self.coulomb
+        if dt_s != self._dt:
+            self._set_dt(dt_s)
+        decay = self._decay
+        inv_damp = self._inv_damp
+        c0, c1, c2 = latched
+        if f > 0.0:
+            n0, n1, n2 = commands
+            latched[0] = n0
+            latched[1] = n1
+            latched[2] = n2
+            c0 += f * (n0 - c0)
+            c1 += f * (n1 - c1)
+            c2 += f * (n2 - c2)
+        h = 0.5 * dt_s
+        a0, w0 = _servo_tick(c0, angles[0], speeds[0], db, kp, tau0, tc, decay, inv_damp, h)
+        a1, w1 = _servo_tick(c1, angles[1], speeds[1], db, kp, tau0, tc, decay, inv_damp, h)
+        a2, w2 = _servo_tick(c2, angles[2], speeds[2], db, kp, tau0, tc, decay, inv_damp, h)
+        angles[0] = a0
+        angles[1] = a1
+        angles[2] = a2
+        speeds[0] = w0
+        speeds[1] = w1
+        speeds[2] = w2
+        d0 = a0 - commands[0]
+        d1 = a1 - commands[1]
+        d2 = a2 - commands[2]
+        jr = self._jr
+        jp = self._jp
+        now = (
+            cmd_roll + jr[0] * d0 + jr[1] * d1 + jr[2] * d2,
+            cmd_pitch + jp[0] * d0 + jp[1] * d1 + jp[2] * d2,
+            cmd_yaw,
+        )
+        # The ring holds the last output_delay_ticks + 1 tilts: now, and the oldest one out.
+        ring = self._ring
+        i = self._ring_i
+        ring[i] = now
+        i += 1
+        if i == len(ring):
+            i = 0
+        self._ring_i = i
+        out = ring[i]
+        self.roll = out[0]
+        self.pitch = out[1]
+        self.yaw = out[2]
