@@ -3,7 +3,8 @@
 Hobby servos report no angle, so a model stands in: the commanded tilt through a pure
 delay, then a first-order lag, slew-limited to the servos' top speed and, optionally,
 not moving at all within their dead band.  DC motors have encoders: the tilt comes from
-the measured motor angles by one linearised FK step around the commanded pose.
+the measured motor angles by one linearised FK step around the commanded pose.  (The
+latch-aware servo model, which knows the PWM frame, is control/servo_latch.py.)
 Plain ``math``.
 """
 
