@@ -285,6 +285,30 @@ def _load_core_replay() -> ModuleType:
     return mod
 
 
+def replay_on_micropython(
+    node: str, tmp_path: Path, modules: list[str], job_dir: Path, function: str
+) -> None:
+    """Run ``core_replay.<function>`` on MicroPython over the replay job in ``job_dir``
+    (``replay``: inputs.bin → outputs.bin; ``replay_latch``: latch_inputs.bin →
+    latch_outputs.bin); the output lands in ``job_dir``."""
+    prefix = "latch_" if function == "replay_latch" else ""
+    files = core_files(modules)
+    files["/lib/core_replay.py"] = MP_DIR / "core_replay.py"
+    for name in ("spec.txt", "params.bin", prefix + "inputs.bin"):
+        files[f"/data/{name}"] = job_dir / name
+    code = (
+        "import sys\n"
+        "sys.path.insert(0, '/lib')\n"
+        "import core_replay\n"
+        f"print(core_replay.{function}('/data'))\n"
+        "print(sys.implementation.name)\n"
+    )
+    out = prefix + "outputs.bin"
+    proc = run_micropython(node, tmp_path, files, code, {f"/data/{out}": job_dir / out})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == [str(TICKS), "micropython"]
+
+
 def compare(
     node: str, tmp_path: Path, modules: list[str], variant: str, estimator: str | None
 ) -> dict[str, float]:
@@ -307,22 +331,7 @@ def compare(
     cpy = read_outputs(cp_dir / "outputs.bin")
     assert [row[:3] for row in cpy] == [tuple(c) for c in recorded]
 
-    files = core_files(modules)
-    files["/lib/core_replay.py"] = MP_DIR / "core_replay.py"
-    for name in ("spec.txt", "params.bin", "inputs.bin"):
-        files[f"/data/{name}"] = mp_dir / name
-    code = (
-        "import sys\n"
-        "sys.path.insert(0, '/lib')\n"
-        "import core_replay\n"
-        "print(core_replay.replay('/data'))\n"
-        "print(sys.implementation.name)\n"
-    )
-    proc = run_micropython(
-        node, tmp_path, files, code, {"/data/outputs.bin": mp_dir / "outputs.bin"}
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == [str(TICKS), "micropython"]
+    replay_on_micropython(node, tmp_path, modules, mp_dir, "replay")
     mpy = read_outputs(mp_dir / "outputs.bin")
     assert len(mpy) == TICKS
     worst = dict.fromkeys(COLUMNS, 0.0)
@@ -403,22 +412,7 @@ def test_micropython_latch_model_equals_cpython(
         write_replay_job(d, step, args)
         (d / "latch_inputs.bin").write_bytes(struct.pack(f"<{len(rows)}d", *rows))
     _load_core_replay().replay_latch(str(tmp_path / "cpython"))
-    mp_dir = tmp_path / "micropython"
-    files = core_files(replay_modules)
-    files["/lib/core_replay.py"] = MP_DIR / "core_replay.py"
-    for name in ("spec.txt", "params.bin", "latch_inputs.bin"):
-        files[f"/data/{name}"] = mp_dir / name
-    code = (
-        "import sys\n"
-        "sys.path.insert(0, '/lib')\n"
-        "import core_replay\n"
-        "print(core_replay.replay_latch('/data'))\n"
-    )
-    proc = run_micropython(
-        node, tmp_path, files, code, {"/data/latch_outputs.bin": mp_dir / "latch_outputs.bin"}
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == [str(TICKS)]
+    replay_on_micropython(node, tmp_path, replay_modules, tmp_path / "micropython", "replay_latch")
     for side in ("cpython", "micropython"):
         data = (tmp_path / side / "latch_outputs.bin").read_bytes()
         flat = struct.unpack(f"<{len(data) // 8}d", data)
