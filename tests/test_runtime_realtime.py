@@ -5,6 +5,7 @@ The calls that change the scheduling of a process run in a child process, so tha
 session itself never runs at FIFO priority or pinned to one CPU.
 """
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -14,9 +15,11 @@ from pathlib import Path
 import pytest
 
 from stewart_balance.cli.main import main
+from stewart_balance.config import Config
 from stewart_balance.errors import ConfigError
 from stewart_balance.runtime import realtime
 from stewart_balance.runtime.realtime import enter_realtime
+from stewart_balance.runtime.session import dry_run_world, run_session
 
 
 def test_priority_zero_changes_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -94,3 +97,16 @@ def test_run_with_a_cpu_it_may_not_use_is_a_clean_error(
     assert main([*argv, "--output", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and "runtime.realtime_cpu" in err and "Traceback" not in err
+
+
+def test_a_refused_cpu_leaves_every_servo_output_off(tmp_path: Path) -> None:
+    """The CPU check comes after the servos started: the run must switch them off again."""
+    cpu = max(os.sched_getaffinity(0)) + 1
+    cfg = Config()
+    cfg = dataclasses.replace(
+        cfg, runtime=dataclasses.replace(cfg.runtime, realtime_priority=10, realtime_cpu=cpu)
+    )
+    world, clock = dry_run_world(cfg, "level-hold", 0.2, 1)
+    with pytest.raises(ConfigError, match=r"runtime\.realtime_cpu"):
+        run_session(cfg, tmp_path, True, 0.2, world=world, clock=clock, handle_signals=False)
+    assert [world.pca.pulse_s(ch) for ch in cfg.runtime.servo_channels] == [None, None, None]
