@@ -5,7 +5,9 @@ platform level to within the error the faded rate allows (checked through scipy'
 Rotation, not the package's levelling helpers); the default fade extrapolates by the
 integral of the faded rate and acceleration (checked by numerical quadrature), and after
 a coasted gap the base rate goes on from that extrapolation (a held gap keeps it); the
-outer PI is frozen;
+outer PI is frozen; with servos it extrapolates the coast's own base tracker (5 ms poles),
+which follows a base of constant acceleration without lag and never reaches step()'s
+commands;
 and for any state and any sequence of tick lengths, for servos, DC motors and the
 two-IMU step: no NaN, nothing beyond the motor limits, SATURATED whenever the wanted tilt
 was out of reach, the home pose after imu_timeout_s.
@@ -58,6 +60,17 @@ def warmed(mode: str = "servo") -> ControlStep:
     return step
 
 
+def set_motion(
+    step: ControlStep, rate: tuple[float, float], acc: tuple[float, float] = (0.0, 0.0)
+) -> None:
+    """Set the base rate (rad/s) and acceleration (rad/s²) coast() extrapolates from: the
+    coast tracker's (servos) and the step's own (DC motors, two IMUs) alike."""
+    step.base_roll_rate, step.base_pitch_rate = rate
+    step.base_roll_acc, step.base_pitch_acc = acc
+    step.coast_roll_rate, step.coast_pitch_rate = rate
+    step.coast_roll_acc, step.coast_pitch_acc = acc
+
+
 def platform_tilt_rad(base_roll: float, base_pitch: float, step: ControlStep) -> float:
     """World tilt of the platform normal with the base at (roll, pitch) and the mechanism
     at the commanded pose (ZYX Euler angles, SPEC.md), through scipy's Rotation."""
@@ -75,7 +88,7 @@ def test_coasting_levels_a_base_turning_at_a_constant_rate() -> None:
     b0 = (math.radians(2.0), math.radians(-1.0))
     w = (0.1, -0.05)  # rad/s
     step.base_roll, step.base_pitch = b0
-    step.base_roll_rate, step.base_pitch_rate = w
+    set_motion(step, w)
     step.int_roll = step.int_pitch = 0.0
     tau = 10.0
     T = step.latency_s
@@ -101,10 +114,12 @@ def test_coasting_levels_a_base_turning_at_a_constant_rate() -> None:
 
 def test_the_default_fade_extrapolates_by_the_integral_of_the_faded_rate() -> None:
     """Default τ = 0.1 s: after g the base is taken as b0 + ∫₀^g ḃ0·e^(−t/τ) dt (scipy
-    quadrature), one latency ahead with the faded rate."""
+    quadrature), one latency ahead with the faded rate: the coast tracker's rate, not the
+    step's own (set to something else here)."""
     step = warmed()
     step.base_roll, step.base_pitch = 0.01, -0.02
-    step.base_roll_rate, step.base_pitch_rate = 0.3, 0.2
+    step.coast_roll_rate, step.coast_pitch_rate = 0.3, 0.2
+    step.base_roll_rate, step.base_pitch_rate = -5.0, 4.0  # rad/s: must not be used
     step.int_roll = step.int_pitch = 0.0
     tau = 0.1
     T = step.latency_s
@@ -139,8 +154,7 @@ def test_coasting_extrapolates_the_faded_acceleration() -> None:
     v0 = (0.3, -0.2)  # rad/s
     a0 = (2.0, 3.0)  # rad/s²: the vehicle scenario's accelerations are ~3.5 rad/s² RMS
     step.base_roll, step.base_pitch = b0
-    step.base_roll_rate, step.base_pitch_rate = v0
-    step.base_roll_acc, step.base_pitch_acc = a0
+    set_motion(step, v0, a0)
     step.int_roll = step.int_pitch = 0.0
     tau = 0.1
     T = step.latency_s
@@ -168,8 +182,7 @@ def test_after_a_coasted_gap_the_base_rate_goes_on_from_the_extrapolation() -> N
     (quadrature), not from their values before the gap."""
     step = warmed()
     v0, a0 = (0.3, -0.2), (4.0, 6.0)
-    step.base_roll_rate, step.base_pitch_rate = v0
-    step.base_roll_acc, step.base_pitch_acc = a0
+    set_motion(step, v0, a0)
     tau = 0.1
     n = 60
     for _ in range(n):
@@ -184,6 +197,9 @@ def test_after_a_coasted_gap_the_base_rate_goes_on_from_the_extrapolation() -> N
     assert abs(step.base_pitch_rate - _faded_motion(v0[1], a0[1], tau, g)[1]) < 1e-9
     assert abs(step.base_roll_acc - a0[0] * fade) < 1e-9
     assert abs(step.base_pitch_acc - a0[1] * fade) < 1e-9
+    # the coast tracker goes on from the same extrapolation (rad/s, rounding)
+    assert abs(step.coast_roll_rate - _faded_motion(v0[0], a0[0], tau, g)[1]) < 1e-9
+    assert abs(step.coast_roll_acc - a0[0] * fade) < 1e-9
 
 
 def test_a_held_gap_keeps_the_base_rate() -> None:
@@ -219,7 +235,7 @@ def test_coasting_freezes_the_outer_integral_and_counts_as_time_without_data() -
 
 def test_home_after_imu_timeout_while_coasting() -> None:
     step = warmed()
-    step.base_roll_rate = 0.2
+    set_motion(step, (0.2, 0.0))
     n = math.ceil(step.imu_timeout_s / DT)
     for _ in range(n - 1):
         step.coast(DT)
@@ -270,7 +286,7 @@ def test_coasting_never_emits_nan_nor_a_command_beyond_the_limits(
 ) -> None:
     step = warmed(mode)
     step.base_roll, step.base_pitch = b
-    step.base_roll_rate, step.base_pitch_rate = w
+    set_motion(step, w)
     home = step.geometry.home_motor_angle_rad
     angles = (home,) * 3 if mode == "dc" else None
     gap = 0.0
@@ -312,3 +328,47 @@ def test_the_two_imu_step_coasts_on_its_measured_base() -> None:
     # a still base 0.03 rad rolled: the commanded pose levels it (scipy Rotation)
     assert platform_tilt_rad(0.03, 0.0, step) < 1e-6  # rad
     assert np.isfinite(step.commands).all()
+
+
+def test_the_coast_tracker_follows_a_constant_acceleration_without_lag() -> None:
+    """Fed b(t) = b0 + v·t + a·t²/2 (rad) every tick, the coast's tracker (an α-β-γ filter:
+    no steady-state error for a constant acceleration) has the exact rate v + a·t and
+    acceleration a once its 5 ms poles have settled (0.3 s = 60 time constants)."""
+    step = warmed()
+    b0, v, a = 0.01, 0.4, -3.0  # rad, rad/s, rad/s²
+    pitch = (-0.02, -0.1, 2.0)
+    n = 150
+    for k in range(n + 1):
+        t = k * DT
+        step._coast_track(
+            b0 + v * t + 0.5 * a * t * t, pitch[0] + pitch[1] * t + 0.5 * pitch[2] * t * t, DT
+        )
+        step._started = True  # as _update_base does after its first sample
+    t = n * DT
+    # rad/s, rad/s²: r^k with r = 5/7 after 150 ticks is ~1e-22; rounding of the
+    # differences of ~0.01 rad over 2 ms (1e-13 rad/s, 1e-10 rad/s²) leaves far less
+    assert abs(step.coast_roll_rate - (v + a * t)) < 1e-9
+    assert abs(step.coast_roll_acc - a) < 1e-6
+    assert abs(step.coast_pitch_rate - (pitch[1] + pitch[2] * t)) < 1e-9
+    assert abs(step.coast_pitch_acc - pitch[2]) < 1e-6
+
+
+def test_the_coast_tracker_never_reaches_the_commands_of_step() -> None:
+    """Two warmed steps fed the same changing samples, one with its coast tracker's state
+    thrown far off first: their commands agree exactly (fault-free runs stay the same)."""
+    a, b = warmed(), warmed()
+    b.coast_roll_rate, b.coast_pitch_rate = 7.0, -3.0
+    b.coast_roll_acc, b.coast_pitch_acc = 400.0, -90.0
+    b._ctrk_roll = 0.3
+    for k in range(200):
+        ang = 0.05 * math.sin(k * 0.05)  # rad: a slow rocking seen by the platform IMU
+        sample = (
+            G0 * math.sin(ang),
+            0.0,
+            G0 * math.cos(ang),
+            0.0025 * math.cos(k * 0.05),
+            0.0,
+            0.0,
+        )
+        assert a.step(*sample, None, DT) == b.step(*sample, None, DT), k
+    assert a.base_roll_rate == b.base_roll_rate

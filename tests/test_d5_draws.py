@@ -11,7 +11,9 @@ gives the reasons for them).
 
 Draws that miss the band are strict xfails naming the measured cause (docs/faults.md D5),
 so they turn into failures the day they pass and the expectation has to follow.  With the
-MPU-6050 FIFO catch-up (runtime/loop.py) seed 2 at 3.5 s passes (3.71° -> 2.95°).
+coast's own 5 ms base tracker (ControlStep._coast_track, docs/faults.md D5 change 8) none is
+left: seed 2 at 3.0 and 3.5 s and seed 3 at 3.5 s went 3.44°, 3.85°, 3.87° -> 2.06°, 1.40°,
+2.96° (the last with 0.04° to spare).
 """
 
 import math
@@ -36,13 +38,9 @@ TRAVEL_RAD = (
 )
 DRAWS = [(seed, onset) for onset in (3.0, 3.5) for seed in (1, 2, 3, 4, 5)]
 
-_GAP = (
-    "D5: the platform is already ~3° off at the end of the gap itself (the 110 ms "
-    "extrapolation from the base's rate and acceleration at the gap's start misses the base's "
-    "turn; the servo base tracker's rate also carries the loop's ~6 Hz limit cycle); the FIFO "
-    "catch-up fixes the estimate after the gap, not the gap (docs/faults.md D5)"
-)
-KNOWN_MISSES: dict[tuple[int, float], str] = {(2, 3.0): _GAP, (2, 3.5): _GAP, (3, 3.5): _GAP}
+# None of the ten misses the band now (docs/faults.md D5); a draw that does again goes here
+# with its measured cause.
+KNOWN_MISSES: dict[tuple[int, float], str] = {}
 
 
 class Judged:

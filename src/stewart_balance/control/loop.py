@@ -67,6 +67,12 @@ JUMP_GYRO_RAD_S2 = 500.0
 # offset decays too slowly.  After a gap beyond imu_timeout_s (home commanded)
 # the estimate is forgotten.
 STALE_GAP_S = 0.05
+# The coast's own base tracker (ControlStep._coast_track): its three poles at 5 ms.  Over
+# 100 ms of IMU timeouts on the rig (docs/faults.md D5, change 8; 26 draws: seeds 1-5, 6-8
+# and 9-13 x onsets 3.0/3.5 s) 2, 3, 4, 5 and 6 ms gave 2.08°, 2.10°, 2.11°, 2.09° and
+# 2.10° mean peak against 2.55° with the step's 14.7 ms tracker (8 and 11 ms: 2.17°,
+# 2.32°): a plateau, in which 5 ms sits on the slow side (faster poles pass more noise).
+COAST_TRACKER_TAU_S = 0.005
 KEEP_S = 1.0
 # Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
 # |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
@@ -209,6 +215,15 @@ class ControlStep:
         "_acc_clip_left_s",
         "_acc",
         "_coast_fade_s",
+        "coast_roll_rate",
+        "coast_pitch_rate",
+        "coast_roll_acc",
+        "coast_pitch_acc",
+        "_ctrk_roll",
+        "_ctrk_pitch",
+        "_ctrk_dt",
+        "_ctrk_gains",
+        "_ctrk_on",
         "latch_model",
         "latch_prediction",
         "_pre_latch",
@@ -279,6 +294,8 @@ class ControlStep:
         self.base_level_kp = base_level_kp
         self._trk_dt = 0.0
         self._trk_gains = (0.0, 0.0, 0.0)
+        self._ctrk_dt = 0.0
+        self._ctrk_gains = (0.0, 0.0, 0.0)
         self.mechanism = MechanismEstimate(
             geometry,
             heave_m,
@@ -385,6 +402,13 @@ class ControlStep:
         self._acc_lo2 = self._acc_gate_lo2  # the gate open (see step())
         self._acc = (0.0, 0.0, GRAVITY_M_S2)
         self._coast_fade_s = 0.0  # > 0: the current gap is being coasted (coast())
+        self.coast_roll_rate = 0.0
+        self.coast_pitch_rate = 0.0
+        self.coast_roll_acc = 0.0
+        self.coast_pitch_acc = 0.0
+        self._ctrk_roll = 0.0
+        self._ctrk_pitch = 0.0
+        self._ctrk_on = False  # True once _coast_track has run: coast() uses its estimate
         base_reset = getattr(self.base_estimator, "reset", None)
         if base_reset is not None:
             base_reset()
@@ -499,6 +523,7 @@ class ControlStep:
             # The servo path: rate and acceleration of the base from a tracker; the
             # inferred base itself enters the prediction unfiltered, as below.
             self._track_base(b_roll, b_pitch, dt_s)
+            self._coast_track(b_roll, b_pitch, dt_s)
         elif self._started:
             # Filtered first and second differences of the inferred base tilt; the tilt
             # itself enters the prediction unfiltered (no added lag).  They are taken
@@ -561,6 +586,56 @@ class ControlStep:
         self._trk_pitch = b_pitch - (1.0 - g0) * e
         self.base_pitch_rate = v + h * a + g1 * e
         self.base_pitch_acc = a + g2 * e
+
+    def _coast_track(self, b_roll: float, b_pitch: float, dt_s: float) -> None:
+        """Advance the coast's own tracker of the inferred base (rad) by dt_s (s): the
+        α-β-γ filter of :meth:`_track_base` with its poles at ``COAST_TRACKER_TAU_S``
+        (5 ms) instead of ``base_tracker_tau_s``.  Its rate and acceleration
+        (``coast_roll_rate`` ..., rad/s, rad/s²) are used only by :meth:`coast` and
+        :meth:`_end_coast`, never by :meth:`step`'s commands: the 100 ms extrapolation of a
+        coasted gap is limited by the lag of the acceleration (~50 ms from the 14.7 ms
+        tracker on the vehicle scenario), not by its noise or the servo loop's limit cycle
+        in it (docs/faults.md D5, change 8).  Starts and restarts as :meth:`_track_base`."""
+        self._ctrk_on = True
+        if not self._started:
+            self._ctrk_roll = b_roll
+            self._ctrk_pitch = b_pitch
+            return
+        if dt_s != self._ctrk_dt:
+            u = 1.0 / (COAST_TRACKER_TAU_S + dt_s)  # as in _track_base
+            q = dt_s * u
+            r = 1.0 - q
+            self._ctrk_gains = (1.0 - r * r * r, 1.5 * q * u * (1.0 + r), q * u * u)
+            self._ctrk_dt = dt_s
+        g0, g1, g2 = self._ctrk_gains
+        h = dt_s
+        hh = 0.5 * h * h
+        v = self.coast_roll_rate
+        a = self.coast_roll_acc
+        e = b_roll - self._ctrk_roll - h * v - hh * a
+        self._ctrk_roll = b_roll - (1.0 - g0) * e
+        self.coast_roll_rate = v + h * a + g1 * e
+        self.coast_roll_acc = a + g2 * e
+        v = self.coast_pitch_rate
+        a = self.coast_pitch_acc
+        e = b_pitch - self._ctrk_pitch - h * v - hh * a
+        self._ctrk_pitch = b_pitch - (1.0 - g0) * e
+        self.coast_pitch_rate = v + h * a + g1 * e
+        self.coast_pitch_acc = a + g2 * e
+
+    def _coast_motion(self) -> tuple[float, float, float, float]:
+        """The base (roll rate, pitch rate rad/s, roll acceleration, pitch acceleration
+        rad/s²) a coasted gap extrapolates from: the coast tracker's once it runs
+        (:meth:`_coast_track`, servos with the base tracker), else the step's own (DC
+        motors' filtered differences, the two-IMU step)."""
+        if self._ctrk_on:
+            return (
+                self.coast_roll_rate,
+                self.coast_pitch_rate,
+                self.coast_roll_acc,
+                self.coast_pitch_acc,
+            )
+        return self.base_roll_rate, self.base_pitch_rate, self.base_roll_acc, self.base_pitch_acc
 
     def step_with_base(
         self,
@@ -1242,8 +1317,10 @@ class ControlStep:
         acceleration are faded out.  Returns the three motor commands, as :meth:`step` does.
 
         The last inferred (or, with a base IMU, measured) base attitude b₀, its rate ḃ₀
-        and its acceleration b̈₀ are extrapolated over the time g without data, the rate
-        and the acceleration each fading as e^(−t/τ) (:meth:`_coast_terms`):
+        and its acceleration b̈₀ (with servos and the base tracker those of the coast's own,
+        faster tracker, :meth:`_coast_track`; :meth:`_coast_motion`) are extrapolated over
+        the time g without data, the rate and the acceleration each fading as e^(−t/τ)
+        (:meth:`_coast_terms`):
         b(g) = b₀ + ḃ₀·τ·(1 − e^(−g/τ)) + b̈₀·τ·(g − τ·(1 − e^(−g/τ))),
         ḃ(g) = ḃ₀·e^(−g/τ) + b̈₀·τ·(1 − e^(−g/τ)) (a pure function of the gap, so the
         state the next sample is differentiated against stays the measured one).  That
@@ -1270,10 +1347,7 @@ class ControlStep:
             self._mechanism_from_encoders(motor_angles_rad)
         self._coast_fade_s = rate_fade_s
         fade, reach, reach2 = self._coast_terms(self._gap_s, rate_fade_s)
-        rr = self.base_roll_rate
-        pr = self.base_pitch_rate
-        ar = self.base_roll_acc
-        ap = self.base_pitch_acc
+        rr, pr, ar, ap = self._coast_motion()
         return self._act(
             self.base_roll + rr * reach + ar * reach2,
             self.base_pitch + pr * reach + ap * reach2,
@@ -1306,12 +1380,12 @@ class ControlStep:
         the vehicle scenario) would otherwise enter the prediction over the latency for
         several of the filter's time constants (docs/faults.md D5)."""
         fade, reach, _ = self._coast_terms(self._gap_s, self._coast_fade_s)
-        ar = self.base_roll_acc
-        ap = self.base_pitch_acc
-        self.base_roll_rate = self.base_roll_rate * fade + ar * reach
-        self.base_pitch_rate = self.base_pitch_rate * fade + ap * reach
-        self.base_roll_acc = ar * fade
-        self.base_pitch_acc = ap * fade
+        rr, pr, ar, ap = self._coast_motion()
+        # Both trackers go on from the extrapolation (the coast tracker's own state too).
+        self.base_roll_rate = self.coast_roll_rate = rr * fade + ar * reach
+        self.base_pitch_rate = self.coast_pitch_rate = pr * fade + ap * reach
+        self.base_roll_acc = self.coast_roll_acc = ar * fade
+        self.base_pitch_acc = self.coast_pitch_acc = ap * fade
 
     def catch_up(
         self,
