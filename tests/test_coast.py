@@ -5,9 +5,9 @@ platform level to within the error the faded rate allows (checked through scipy'
 Rotation, not the package's levelling helpers); the default fade extrapolates by the
 integral of the faded rate and acceleration (checked by numerical quadrature), and after
 a coasted gap the base rate goes on from that extrapolation (a held gap keeps it); the
-outer PI is frozen; with servos it extrapolates the coast's own base tracker (5 ms poles),
-which follows a base of constant acceleration without lag and never reaches step()'s
-commands;
+outer PI is frozen; with ``coast_own_tracker`` on (off by default) servos extrapolate the
+coast's own base tracker (5 ms poles), which follows a base of constant acceleration without
+lag and never reaches step()'s commands;
 and for any state and any sequence of tick lengths, for servos, DC motors and the
 two-IMU step: no NaN, nothing beyond the motor limits, SATURATED whenever the wanted tilt
 was out of reach, the home pose after imu_timeout_s.
@@ -17,6 +17,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
@@ -41,8 +42,9 @@ def _rest_sample() -> tuple[float, float, float, float, float, float]:
     return (0.0, 0.0, G0, 0.0, 0.0, 0.0)
 
 
-def warmed(mode: str = "servo") -> ControlStep:
-    """A control step that has run 50 ticks on a level platform at rest."""
+def warmed(mode: str = "servo", own: bool = False) -> ControlStep:
+    """A control step that has run 50 ticks on a level platform at rest; ``own``: with the
+    coast's own base tracker on."""
     if mode == "dc":
         cfg = dataclasses.replace(CFG, motor=dataclasses.replace(CFG.motor, model="dc"))
         step = control_step_from_config(cfg, voltage_limit_v=cfg.motor.dc_supply_v)
@@ -51,6 +53,7 @@ def warmed(mode: str = "servo") -> ControlStep:
         step = control_step_from_config(cfg)
     else:
         step = control_step_from_config(CFG)
+    step.coast_own_tracker = own
     home = step.geometry.home_motor_angle_rad
     for _ in range(50):
         if mode == "two":
@@ -112,14 +115,16 @@ def test_coasting_levels_a_base_turning_at_a_constant_rate() -> None:
     assert moved > math.radians(2.0)
 
 
-def test_the_default_fade_extrapolates_by_the_integral_of_the_faded_rate() -> None:
+@pytest.mark.parametrize("own", [False, True])
+def test_the_default_fade_extrapolates_by_the_integral_of_the_faded_rate(own: bool) -> None:
     """Default τ = 0.1 s: after g the base is taken as b0 + ∫₀^g ḃ0·e^(−t/τ) dt (scipy
-    quadrature), one latency ahead with the faded rate: the coast tracker's rate, not the
-    step's own (set to something else here)."""
-    step = warmed()
+    quadrature), one latency ahead with the faded rate: the step's own rate by default,
+    the coast tracker's with ``coast_own_tracker`` on (the other is set to something else)."""
+    step = warmed(own=own)
     step.base_roll, step.base_pitch = 0.01, -0.02
-    step.coast_roll_rate, step.coast_pitch_rate = 0.3, 0.2
-    step.base_roll_rate, step.base_pitch_rate = -5.0, 4.0  # rad/s: must not be used
+    used, other = (0.3, 0.2), (-5.0, 4.0)  # rad/s: the other must not be used
+    step.coast_roll_rate, step.coast_pitch_rate = used if own else other
+    step.base_roll_rate, step.base_pitch_rate = other if own else used
     step.int_roll = step.int_pitch = 0.0
     tau = 0.1
     T = step.latency_s
@@ -176,11 +181,12 @@ def _fresh_sample() -> tuple[float, float, float, float, float, float]:
     return (0.0, 0.0, G0, 1e-4, 0.0, 0.0)
 
 
-def test_after_a_coasted_gap_the_base_rate_goes_on_from_the_extrapolation() -> None:
+@pytest.mark.parametrize("own", [False, True])
+def test_after_a_coasted_gap_the_base_rate_goes_on_from_the_extrapolation(own: bool) -> None:
     """60 ticks coasted (0.12 s > stale_gap_s): the first sample restarts the estimator
     and the base rate and acceleration continue from the coast's ḃ(g) and b̈0·e^(−g/τ)
     (quadrature), not from their values before the gap."""
-    step = warmed()
+    step = warmed(own=own)
     v0, a0 = (0.3, -0.2), (4.0, 6.0)
     set_motion(step, v0, a0)
     tau = 0.1
@@ -272,6 +278,7 @@ tick = st.floats(1e-4, 0.06)  # s: up to a 60 ms tick (an overrun or a long time
 @settings(max_examples=60)
 @given(
     mode=st.sampled_from(["servo", "dc", "two"]),
+    own=st.booleans(),
     b=st.tuples(finite_angle, finite_angle),
     w=st.tuples(finite_rate, finite_rate),
     dts=st.lists(tick, min_size=1, max_size=12),
@@ -279,12 +286,13 @@ tick = st.floats(1e-4, 0.06)  # s: up to a 60 ms tick (an overrun or a long time
 )
 def test_coasting_never_emits_nan_nor_a_command_beyond_the_limits(
     mode: str,
+    own: bool,
     b: tuple[float, float],
     w: tuple[float, float],
     dts: list[float],
     fade: float,
 ) -> None:
-    step = warmed(mode)
+    step = warmed(mode, own)
     step.base_roll, step.base_pitch = b
     set_motion(step, w)
     home = step.geometry.home_motor_angle_rad
@@ -334,7 +342,7 @@ def test_the_coast_tracker_follows_a_constant_acceleration_without_lag() -> None
     """Fed b(t) = b0 + v·t + a·t²/2 (rad) every tick, the coast's tracker (an α-β-γ filter:
     no steady-state error for a constant acceleration) has the exact rate v + a·t and
     acceleration a once its 5 ms poles have settled (0.3 s = 60 time constants)."""
-    step = warmed()
+    step = warmed(own=True)
     b0, v, a = 0.01, 0.4, -3.0  # rad, rad/s, rad/s²
     pitch = (-0.02, -0.1, 2.0)
     n = 150
@@ -356,7 +364,7 @@ def test_the_coast_tracker_follows_a_constant_acceleration_without_lag() -> None
 def test_the_coast_tracker_never_reaches_the_commands_of_step() -> None:
     """Two warmed steps fed the same changing samples, one with its coast tracker's state
     thrown far off first: their commands agree exactly (fault-free runs stay the same)."""
-    a, b = warmed(), warmed()
+    a, b = warmed(own=True), warmed(own=True)
     b.coast_roll_rate, b.coast_pitch_rate = 7.0, -3.0
     b.coast_roll_acc, b.coast_pitch_acc = 400.0, -90.0
     b._ctrk_roll = 0.3

@@ -10,10 +10,12 @@ servo travel.  BAND_DEG and RECOVERED_MARGIN_DEG are the matrix's (tests/test_fa
 gives the reasons for them).
 
 Draws that miss the band are strict xfails naming the measured cause (docs/faults.md D5),
-so they turn into failures the day they pass and the expectation has to follow.  With the
-coast's own 5 ms base tracker (ControlStep._coast_track, docs/faults.md D5 change 8) none is
-left: seed 2 at 3.0 and 3.5 s and seed 3 at 3.5 s went 3.44°, 3.85°, 3.87° -> 2.06°, 1.40°,
-2.96° (the last with 0.04° to spare).
+so they turn into failures the day they pass and the expectation has to follow.
+
+The coast's own 5 ms base tracker (ControlStep.coast_own_tracker, off by default:
+docs/faults.md D5 change 8) is judged on the same ten draws too: with it none misses the
+band (seed 2 at 3.0 and 3.5 s and seed 3 at 3.5 s: 3.44°, 3.85°, 3.87° -> 2.06°, 1.40°,
+2.96°, the last with 0.04° to spare).
 """
 
 import math
@@ -24,6 +26,7 @@ import pytest
 
 from stewart_balance.analysis import faults as fm
 from stewart_balance.config import Config
+from stewart_balance.control import loop as control_loop
 from stewart_balance.runtime.loop import STATE_CODES
 
 CFG = Config()
@@ -38,9 +41,15 @@ TRAVEL_RAD = (
 )
 DRAWS = [(seed, onset) for onset in (3.0, 3.5) for seed in (1, 2, 3, 4, 5)]
 
-# None of the ten misses the band now (docs/faults.md D5); a draw that does again goes here
-# with its measured cause.
-KNOWN_MISSES: dict[tuple[int, float], str] = {}
+_GAP = (
+    "D5: the platform is already ~3° off at the end of the gap itself (the 110 ms "
+    "extrapolation from the base's rate and acceleration at the gap's start misses the base's "
+    "turn: the servo base tracker's acceleration lags the base's by ~50 ms); the FIFO "
+    "catch-up fixes the estimate after the gap, not the gap (docs/faults.md D5)"
+)
+KNOWN_MISSES: dict[tuple[int, float], str] = {(2, 3.0): _GAP, (2, 3.5): _GAP, (3, 3.5): _GAP}
+# With the coast's own tracker on (docs/faults.md D5 change 8).
+KNOWN_MISSES_OWN: dict[tuple[int, float], str] = {}
 
 
 class Judged:
@@ -91,8 +100,17 @@ def judged(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, float], 
     return {(s, o): _judge(root / f"s{s}-{o}", s, o) for s, o in DRAWS}
 
 
-def _param(draw: tuple[int, float]) -> object:
-    reason = KNOWN_MISSES.get(draw)
+@pytest.fixture(scope="module")
+def judged_own(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, float], Judged]:
+    """The same ten draws with the coast's own base tracker on in every control step built."""
+    root = tmp_path_factory.mktemp("d5own")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(control_loop, "COAST_OWN_TRACKER", True)
+        return {(s, o): _judge(root / f"s{s}-{o}", s, o) for s, o in DRAWS}
+
+
+def _param(draw: tuple[int, float], misses: dict[tuple[int, float], str] = KNOWN_MISSES) -> object:
+    reason = misses.get(draw)
     marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
     return pytest.param(draw, id=f"seed{draw[0]}-onset{draw[1]}", marks=marks)
 
@@ -114,3 +132,12 @@ def test_misses_stay_known(judged: dict[tuple[int, float], Judged]) -> None:
         assert all(others.values()), f"{draw}: {j.text}"
         if draw not in KNOWN_MISSES:
             assert j.checks["band"], f"{draw}: {j.text}"
+
+
+@pytest.mark.parametrize("draw", [_param(d, KNOWN_MISSES_OWN) for d in DRAWS])
+def test_timeouts_ride_through_with_the_coasts_own_tracker(
+    judged_own: dict[tuple[int, float], Judged], draw: tuple[int, float]
+) -> None:
+    j = judged_own[draw]
+    failed = [k for k, ok in j.checks.items() if not ok]
+    assert not failed, f"{draw}: {', '.join(failed)}: {j.text}"

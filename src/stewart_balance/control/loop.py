@@ -73,6 +73,12 @@ STALE_GAP_S = 0.05
 # 2.10° mean peak against 2.55° with the step's 14.7 ms tracker (8 and 11 ms: 2.17°,
 # 2.32°): a plateau, in which 5 ms sits on the slow side (faster poles pass more noise).
 COAST_TRACKER_TAU_S = 0.005
+# Whether a new ControlStep runs that tracker for its coast (``coast_own_tracker``).  Off:
+# on a still base its faster rate carries more of the servo loop's ~6 Hz limit cycle, and
+# the commands coasted through 20 ms of NACK move 1.6-2.5x as far as the fault-free run's
+# in the same ticks, which tests/test_runtime_loop.py bounds (the platform's tilt stays
+# within that test's +0.05°); switching it on is the lead's call (docs/faults.md D5).
+COAST_OWN_TRACKER = False
 KEEP_S = 1.0
 # Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
 # |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
@@ -224,6 +230,7 @@ class ControlStep:
         "_ctrk_dt",
         "_ctrk_gains",
         "_ctrk_on",
+        "coast_own_tracker",
         "latch_model",
         "latch_prediction",
         "_pre_latch",
@@ -296,6 +303,9 @@ class ControlStep:
         self._trk_gains = (0.0, 0.0, 0.0)
         self._ctrk_dt = 0.0
         self._ctrk_gains = (0.0, 0.0, 0.0)
+        # Off by default (docs/faults.md D5 change 8): the coast then extrapolates the
+        # step's own tracker, as before.
+        self.coast_own_tracker = COAST_OWN_TRACKER
         self.mechanism = MechanismEstimate(
             geometry,
             heave_m,
@@ -523,7 +533,8 @@ class ControlStep:
             # The servo path: rate and acceleration of the base from a tracker; the
             # inferred base itself enters the prediction unfiltered, as below.
             self._track_base(b_roll, b_pitch, dt_s)
-            self._coast_track(b_roll, b_pitch, dt_s)
+            if self.coast_own_tracker:
+                self._coast_track(b_roll, b_pitch, dt_s)
         elif self._started:
             # Filtered first and second differences of the inferred base tilt; the tilt
             # itself enters the prediction unfiltered (no added lag).  They are taken
@@ -595,7 +606,8 @@ class ControlStep:
         :meth:`_end_coast`, never by :meth:`step`'s commands: the 100 ms extrapolation of a
         coasted gap is limited by the lag of the acceleration (~50 ms from the 14.7 ms
         tracker on the vehicle scenario), not by its noise or the servo loop's limit cycle
-        in it (docs/faults.md D5, change 8).  Starts and restarts as :meth:`_track_base`."""
+        in it (docs/faults.md D5, change 8).  Starts and restarts as :meth:`_track_base`.
+        Runs only with ``coast_own_tracker`` on."""
         self._ctrk_on = True
         if not self._started:
             self._ctrk_roll = b_roll
@@ -626,9 +638,10 @@ class ControlStep:
     def _coast_motion(self) -> tuple[float, float, float, float]:
         """The base (roll rate, pitch rate rad/s, roll acceleration, pitch acceleration
         rad/s²) a coasted gap extrapolates from: the coast tracker's once it runs
-        (:meth:`_coast_track`, servos with the base tracker), else the step's own (DC
-        motors' filtered differences, the two-IMU step)."""
-        if self._ctrk_on:
+        (:meth:`_coast_track`: ``coast_own_tracker`` on, servos with the base tracker),
+        else the step's own (the default; DC motors' filtered differences, the two-IMU
+        step)."""
+        if self._ctrk_on and self.coast_own_tracker:
             return (
                 self.coast_roll_rate,
                 self.coast_pitch_rate,
@@ -1317,8 +1330,8 @@ class ControlStep:
         acceleration are faded out.  Returns the three motor commands, as :meth:`step` does.
 
         The last inferred (or, with a base IMU, measured) base attitude b₀, its rate ḃ₀
-        and its acceleration b̈₀ (with servos and the base tracker those of the coast's own,
-        faster tracker, :meth:`_coast_track`; :meth:`_coast_motion`) are extrapolated over
+        and its acceleration b̈₀ (with ``coast_own_tracker`` on and servos, those of the
+        coast's own faster tracker: :meth:`_coast_track`, :meth:`_coast_motion`) are extrapolated over
         the time g without data, the rate and the acceleration each fading as e^(−t/τ)
         (:meth:`_coast_terms`):
         b(g) = b₀ + ḃ₀·τ·(1 − e^(−g/τ)) + b̈₀·τ·(g − τ·(1 − e^(−g/τ))),
