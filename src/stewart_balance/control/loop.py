@@ -1331,9 +1331,9 @@ class ControlStep:
 
         The last inferred (or, with a base IMU, measured) base attitude b₀, its rate ḃ₀
         and its acceleration b̈₀ (with ``coast_own_tracker`` on and servos, those of the
-        coast's own faster tracker: :meth:`_coast_track`, :meth:`_coast_motion`) are extrapolated over
-        the time g without data, the rate and the acceleration each fading as e^(−t/τ)
-        (:meth:`_coast_terms`):
+        coast's own faster tracker: :meth:`_coast_track`, :meth:`_coast_motion`) are
+        extrapolated over the time g without data, the rate and the acceleration each
+        fading as e^(−t/τ) (:meth:`_coast_terms`):
         b(g) = b₀ + ḃ₀·τ·(1 − e^(−g/τ)) + b̈₀·τ·(g − τ·(1 − e^(−g/τ))),
         ḃ(g) = ḃ₀·e^(−g/τ) + b̈₀·τ·(1 − e^(−g/τ)) (a pure function of the gap, so the
         state the next sample is differentiated against stays the measured one).  That
