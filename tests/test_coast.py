@@ -318,9 +318,12 @@ def test_coasting_never_emits_nan_nor_a_command_beyond_the_limits(
             fade_k = math.exp(-gap / fade)
             reach = fade * (1.0 - fade_k)
             T = step.latency_s
-            want = math.hypot(
-                b[0] + w[0] * (reach + fade_k * T), b[1] + w[1] * (reach + fade_k * T)
-            )
+            roll = b[0] + w[0] * (reach + fade_k * T)
+            pitch = b[1] + w[1] * (reach + fade_k * T)
+            # the tilt of the base's normal (ZYX: n_z = cos(roll)·cos(pitch)), not the
+            # hypot of the angles, which overstates it beyond small angles (rates of
+            # 16-18 rad/s for 0.14 s make roll ≈ pitch ≈ π: a nearly upright base)
+            want = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
             if want > MAX_TILT + 0.05:  # rad: well outside (the integral adds < 0.05)
                 assert step.flags & flags.SATURATED
 
