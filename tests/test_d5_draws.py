@@ -12,12 +12,13 @@ gives the reasons for them).
 Draws that miss the band are strict xfails naming the measured cause (docs/faults.md D5),
 so they turn into failures the day they pass and the expectation has to follow.
 
-The coast's own 5 ms base tracker (ControlStep.coast_own_tracker, off by default:
+The coast's own 5 ms base tracker (`[runtime] coast_own_tracker`, off by default:
 docs/faults.md D5 change 8) is judged on the same ten draws too: with it none misses the
 band (seed 2 at 3.0 and 3.5 s and seed 3 at 3.5 s: 3.44°, 3.85°, 3.87° -> 2.06°, 1.40°,
 2.96°, the last with 0.04° to spare).
 """
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -26,7 +27,6 @@ import pytest
 
 from stewart_balance.analysis import faults as fm
 from stewart_balance.config import Config
-from stewart_balance.control import loop as control_loop
 from stewart_balance.runtime.loop import STATE_CODES
 
 CFG = Config()
@@ -64,12 +64,12 @@ def _tilt(sig: dict[str, np.ndarray]) -> np.ndarray:
     return fm.tilt_deg(sig["platform_roll_rad"], sig["platform_pitch_rad"])
 
 
-def _judge(out: Path, seed: int, onset: float) -> Judged:
+def _judge(out: Path, seed: int, onset: float, cfg: Config = CFG) -> Judged:
     duration = onset + RUN_AFTER_ONSET_S
-    _, free = fm.dry_run_with_faults(CFG, out / "free", SCENARIO, duration, seed)
+    _, free = fm.dry_run_with_faults(cfg, out / "free", SCENARIO, duration, seed)
     free_max = fm.max_in_window(free["time_s"], _tilt(free), 2.0, duration)
     _, sig = fm.dry_run_with_faults(
-        CFG,
+        cfg,
         out / "fault",
         SCENARIO,
         duration,
@@ -104,9 +104,8 @@ def judged(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, float], 
 def judged_own(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, float], Judged]:
     """The same ten draws with the coast's own base tracker on in every control step built."""
     root = tmp_path_factory.mktemp("d5own")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(control_loop, "COAST_OWN_TRACKER", True)
-        return {(s, o): _judge(root / f"s{s}-{o}", s, o) for s, o in DRAWS}
+    cfg = dataclasses.replace(CFG, runtime=dataclasses.replace(CFG.runtime, coast_own_tracker=True))
+    return {(s, o): _judge(root / f"s{s}-{o}", s, o, cfg) for s, o in DRAWS}
 
 
 def _param(draw: tuple[int, float], misses: dict[tuple[int, float], str] = KNOWN_MISSES) -> object:

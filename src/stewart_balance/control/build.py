@@ -128,6 +128,7 @@ def control_step_from_config(
         jump_gyro_rad_s2=c.jump_gyro_rad_s2,
         acc_gate_m_s2=c.acc_gate_m_s2,
         acc_clip_hold_s=c.acc_clip_hold_s,
+        coast_own_tracker=cfg.runtime.coast_own_tracker,
         latch_model=latch,
         latch_prediction=(
             c.servo_latch_latency_s,

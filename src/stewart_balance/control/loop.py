@@ -73,12 +73,6 @@ STALE_GAP_S = 0.05
 # 2.10° mean peak against 2.55° with the step's 14.7 ms tracker (8 and 11 ms: 2.17°,
 # 2.32°): a plateau, in which 5 ms sits on the slow side (faster poles pass more noise).
 COAST_TRACKER_TAU_S = 0.005
-# Whether a new ControlStep runs that tracker for its coast (``coast_own_tracker``).  Off:
-# on a still base its faster rate carries more of the servo loop's ~6 Hz limit cycle, and
-# the commands coasted through 20 ms of NACK move 1.6-2.5x as far as the fault-free run's
-# in the same ticks, which tests/test_runtime_loop.py bounds (the platform's tilt stays
-# within that test's +0.05°); switching it on is the lead's call (docs/faults.md D5).
-COAST_OWN_TRACKER = False
 KEEP_S = 1.0
 # Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
 # |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
@@ -129,6 +123,8 @@ class ControlStep:
     None; while it is trusted the step uses its tilt and ``latch_prediction`` = (T s, K s²,
     tracker time constant s, P term rad/rad) instead of ``latency_s``,
     ``prediction_accel_s2``, ``base_tracker_tau_s`` and ``base_level_kp``.
+    ``coast_own_tracker``: :meth:`coast` extrapolates from its own faster base tracker
+    (:meth:`_coast_track`, servos with the base tracker; docs/faults.md D5 change 8).
     Sample screening (docs/faults.md): ``acc_full_scale_m_s2``, ``gyro_full_scale_rad_s``
     the configured ranges; ``stuck_ticks`` repeats that make a stuck sensor;
     ``imu_timeout_s`` (s) without data before the home pose; ``jump_gyro_rad_s2`` the
@@ -282,6 +278,7 @@ class ControlStep:
         acc_clip_hold_s: float = ACC_CLIP_HOLD_S,
         latch_model: ServoLatchModel | None = None,
         latch_prediction: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+        coast_own_tracker: bool = False,
     ) -> None:
         self.geometry = geometry
         self.latch_model = latch_model
@@ -305,7 +302,7 @@ class ControlStep:
         self._ctrk_gains = (0.0, 0.0, 0.0)
         # Off by default (docs/faults.md D5 change 8): the coast then extrapolates the
         # step's own tracker, as before.
-        self.coast_own_tracker = COAST_OWN_TRACKER
+        self.coast_own_tracker = coast_own_tracker
         self.mechanism = MechanismEstimate(
             geometry,
             heave_m,
