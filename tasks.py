@@ -165,7 +165,10 @@ def bench(extra: list[str]) -> int:
         a, b = runs["python"][key], runs["compiled"][key]
         print(f"{key:38s} {a:10.4g} {b:10.4g} {factor:8.2f}x")
     for variant in ("dc", "dc_kalman", "paper_kalman_dc"):
-        rows = [r.get("control_step", {}).get(variant, {}) for r in runs.values()]
+        rows = []
+        for r in runs.values():
+            table = r.get("control_step")
+            rows.append(table.get(variant, {}) if isinstance(table, dict) else {})
         if all("median_us" in r for r in rows):
             a, b = rows[0]["median_us"], rows[1]["median_us"]
             print(f"{'control step ' + variant + ' median':38s} {a:10.4g} {b:10.4g} {a / b:8.2f}x")
