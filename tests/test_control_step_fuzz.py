@@ -1,7 +1,9 @@
 """Arbitrary float streams into the control step: nothing escapes, outputs stay in limits."""
 
+import dataclasses
 import math
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -11,16 +13,21 @@ from stewart_balance.control.build import control_step_from_config
 
 CFG = Config()
 GEOM = CFG.geometry.to_geometry()
+# The latch-aware servo model (off by default) has its own per-tick state: fuzzed as well.
+LATCH_CFG = dataclasses.replace(
+    CFG, controller=dataclasses.replace(CFG.controller, servo_latch_model=True)
+)
 anything = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True)
 sample = st.tuples(anything, anything, anything, anything, anything, anything)
 
 
+@pytest.mark.parametrize("cfg", [CFG, LATCH_CFG], ids=["default", "latch_model"])
 @settings(max_examples=300, deadline=None)
 @given(stream=st.lists(st.tuples(sample, anything), min_size=1, max_size=30))
 def test_servo_commands_stay_finite_and_inside_the_motor_limits(
-    stream: list[tuple[tuple[float, ...], float]],
+    cfg: Config, stream: list[tuple[tuple[float, ...], float]]
 ) -> None:
-    step = control_step_from_config(CFG)
+    step = control_step_from_config(cfg)
     for s, dt in stream:
         cmd = step.step(*s, None, dt)
         for c in cmd:
@@ -48,3 +55,30 @@ def test_dc_voltages_stay_finite_and_inside_the_supply(
             assert math.isfinite(c) and -12.0 <= c <= 12.0
         for a in step.setpoints:
             assert GEOM.motor_min_rad - 1e-9 <= a <= GEOM.motor_max_rad + 1e-9
+
+
+# The frame phase given (``servo_frame_phase_s``), the latch model is trusted once 0.5 s of
+# ticks of the period have passed after the reset (control/servo_latch.py OFF_PERIOD_HOLD_S).
+LOCKED_CFG = dataclasses.replace(
+    CFG,
+    controller=dataclasses.replace(
+        CFG.controller, servo_latch_model=True, servo_frame_phase_s=0.005
+    ),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(stream=st.lists(st.tuples(sample, anything), min_size=1, max_size=30))
+def test_the_trusted_latch_model_keeps_commands_finite_and_inside_the_limits(
+    stream: list[tuple[tuple[float, ...], float]],
+) -> None:
+    """The same, once the latch model is in use (a fresh warmed-up step per example)."""
+    step = control_step_from_config(LOCKED_CFG)
+    for _ in range(300):
+        step.step(0.0, 0.0, 9.80665, 0.0, 0.0, 0.0, None, 0.002)
+    assert step._latch_on
+    for s, dt in stream:
+        cmd = step.step(*s, None, dt)
+        for c in cmd:
+            assert math.isfinite(c)
+            assert GEOM.motor_min_rad - 1e-9 <= c <= GEOM.motor_max_rad + 1e-9
