@@ -10,8 +10,7 @@ pose follows from the three joints.
 import math
 
 from stewart_balance.errors import AssemblyError, UnreachablePoseError
-from stewart_balance.kinematics.geometry import Geometry
-from stewart_balance.kinematics.ik import LIMIT_TOLERANCE_RAD
+from stewart_balance.kinematics.geometry import LIMIT_TOLERANCE_RAD, Geometry
 
 MAX_ITERATIONS = 30
 STEP_TOLERANCE_RAD = 1e-13

@@ -9,6 +9,10 @@ joint C_i = T + R·(r_p·e_i), which the knee keeps in leg i's vertical plane
 
 import math
 
+# Motor-limit checks allow this much rounding (rad) so that a pose computed exactly at a
+# limit by FK is not rejected by IK.
+LIMIT_TOLERANCE_RAD = 1e-9
+
 
 def yaw_determinant_gain(azimuths_rad: tuple[float, ...]) -> float:
     """Sum of the cofactors m_i that fix the parasitic yaw (2.598 for 120° spacing).
@@ -51,6 +55,13 @@ class Geometry:
         "pair_cos",
         "pair_dist2",
         "platform_points",
+        "ik_reach2",
+        "ik_inner2",
+        "ik_l1_sq",
+        "ik_l2_sq",
+        "ik_two_l1",
+        "ik_angle_lo",
+        "ik_angle_hi",
     )
 
     def __init__(
@@ -120,6 +131,18 @@ class Geometry:
         self.pair_cos = tuple(math.cos(b[i] - b[j]) for i, j in pairs)
         self.pair_dist2 = tuple(2.0 * rp * rp * (1.0 - math.cos(b[i] - b[j])) for i, j in pairs)
         self.platform_points = tuple((rp * c[i], rp * s[i], 0.0) for i in range(3))
+
+        # The exact IK's per-call constants (kinematics/ik.py motor_angles_and_yaw), computed
+        # as it computed them itself, so that its results stay the same bit for bit.
+        reach = l1 + l2
+        self.ik_reach2 = reach * reach
+        inner = abs(l2 - l1)
+        self.ik_inner2 = inner * inner
+        self.ik_l1_sq = l1 * l1
+        self.ik_l2_sq = l2 * l2
+        self.ik_two_l1 = 2.0 * l1
+        self.ik_angle_lo = motor_min_rad - LIMIT_TOLERANCE_RAD
+        self.ik_angle_hi = motor_max_rad + LIMIT_TOLERANCE_RAD
 
     def base_joints(self) -> tuple[tuple[float, float, float], ...]:
         """Motor axis centres A_i in B, m."""

@@ -9,12 +9,9 @@ unreachable pose raises :class:`UnreachablePoseError` and never yields a NaN.
 import math
 
 from stewart_balance.errors import NonFiniteInputError, UnreachablePoseError
-from stewart_balance.kinematics.geometry import Geometry
+from stewart_balance.kinematics.geometry import LIMIT_TOLERANCE_RAD, Geometry
 
 _TWO_PI = 2.0 * math.pi
-# Motor-limit checks allow this much rounding (rad) so that a pose computed
-# exactly at a limit by FK is not rejected by IK.
-LIMIT_TOLERANCE_RAD = 1e-9
 
 
 def parasitic_motion(geom: Geometry, roll: float, pitch: float) -> tuple[float, float, float]:
@@ -121,16 +118,15 @@ def motor_angles_and_yaw(
     if total - total != 0.0:
         _check_finite(roll, pitch, heave_m)
     r0, r1, r2, h0, h1, h2, _, _, yaw = _joint_terms(geom, roll, pitch, heave_m)
-    l1 = geom.crank_length_m
-    l2 = geom.rod_length_m
     rb = geom.base_radius_m
-    reach = l1 + l2
-    reach2 = reach * reach
-    inner = abs(l2 - l1)
-    inner2 = inner * inner
+    reach2 = geom.ik_reach2
+    inner2 = geom.ik_inner2
+    l1sq = geom.ik_l1_sq
+    l2sq = geom.ik_l2_sq
+    two_l1 = geom.ik_two_l1
     knee = geom.knee_sign
-    lo = geom.motor_min_rad - LIMIT_TOLERANCE_RAD
-    hi = geom.motor_max_rad + LIMIT_TOLERANCE_RAD
+    lo = geom.ik_angle_lo
+    hi = geom.ik_angle_hi
     u0 = r0 - rb
     u1 = r1 - rb
     u2 = r2 - rb
@@ -142,15 +138,15 @@ def motor_angles_and_yaw(
         _leg_angle(geom, 1, r1, h1)
         _leg_angle(geom, 2, r2, h2)
     d = math.sqrt(e0)
-    a = (e0 + l1 * l1 - l2 * l2) / (2.0 * l1 * d)
+    a = (e0 + l1sq - l2sq) / (two_l1 * d)
     a = 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)
     t0 = math.atan2(h0, u0) + knee * math.acos(a)
     d = math.sqrt(e1)
-    a = (e1 + l1 * l1 - l2 * l2) / (2.0 * l1 * d)
+    a = (e1 + l1sq - l2sq) / (two_l1 * d)
     a = 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)
     t1 = math.atan2(h1, u1) + knee * math.acos(a)
     d = math.sqrt(e2)
-    a = (e2 + l1 * l1 - l2 * l2) / (2.0 * l1 * d)
+    a = (e2 + l1sq - l2sq) / (two_l1 * d)
     a = 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)
     t2 = math.atan2(h2, u2) + knee * math.acos(a)
     # Wrap to (-π, π] around home so the limits compare like for like (as _leg_angle).
