@@ -98,6 +98,48 @@ def _plausible(ax: float, ay: float, az: float, gx: float, gy: float, gz: float)
     )
 
 
+def _tracker_gains(tau_s: float, dt_s: float) -> tuple[float, float, float]:
+    """The α-β-γ tracker's gains (α, β/dt, 2γ/dt²) for its three poles at
+    r = τ/(τ + dt) (τ = ``tau_s``, dt = ``dt_s``, s): α = 1 − r³, β = 1.5·(1 − r)²·(1 + r),
+    γ = (1 − r)³/2, the coefficients of (z − r)³ matched to the tracker's characteristic
+    polynomial z³ + (α + β + γ − 3)·z² + (3 − 2α − β + γ)·z − (1 − α)."""
+    u = 1.0 / (tau_s + dt_s)  # (1 − r)/dt: no division by dt
+    q = dt_s * u  # 1 − r
+    r = 1.0 - q
+    return 1.0 - r * r * r, 1.5 * q * u * (1.0 + r), q * u * u
+
+
+def _tracker_correct(
+    b_roll: float,
+    b_pitch: float,
+    x_roll: float,
+    v_roll: float,
+    a_roll: float,
+    x_pitch: float,
+    v_pitch: float,
+    a_pitch: float,
+    h: float,
+    gains: tuple[float, float, float],
+) -> tuple[float, float, float, float, float, float]:
+    """One step of the α-β-γ tracker on both axes: the state (tilt x rad, rate v rad/s,
+    acceleration a rad/s²) predicted over h (s) at constant acceleration, x̂⁻ = F·x̂, then
+    corrected by the innovation e = b − x̂⁻ with ``gains`` (:func:`_tracker_gains`).
+    Returns (x, v, a) of roll, then of pitch."""
+    g0, g1, g2 = gains
+    hh = 0.5 * h * h
+    k = 1.0 - g0
+    e = b_roll - x_roll - h * v_roll - hh * a_roll
+    f = b_pitch - x_pitch - h * v_pitch - hh * a_pitch
+    return (
+        b_roll - k * e,
+        v_roll + h * a_roll + g1 * e,
+        a_roll + g2 * e,
+        b_pitch - k * f,
+        v_pitch + h * a_pitch + g1 * f,
+        a_pitch + g2 * f,
+    )
+
+
 class ControlStep:
     """Per-tick controller state and the wiring of the stages.
 
@@ -555,10 +597,8 @@ class ControlStep:
 
         A constant-acceleration model (x = tilt, rate, acceleration; the steady-state
         Kalman filter of a white-jerk base, the α-β-γ filter) corrected by the innovation
-        e = b − x̂⁻ with gains that put its three poles at r = τ/(τ + dt):
-        α = 1 − r³, β = 1.5·(1 − r)²·(1 + r), γ = (1 − r)³/2 (the rate gain β/dt, the
-        acceleration gain 2γ/dt²; coefficients of (z − r)³ matched to its characteristic
-        polynomial z³ + (α + β + γ − 3)·z² + (3 − 2α − β + γ)·z − (1 − α)).  Unlike two
+        e = b − x̂⁻ with gains that put its three poles at r = τ/(τ + dt)
+        (:func:`_tracker_gains`, :func:`_tracker_correct`).  Unlike two
         cascaded first-order filters of differences it has no lag for a base of constant
         acceleration, so the prediction can look far ahead without the filters' lag in its
         way.  dt_s includes skipped samples (the base moved for the whole gap); the gains
@@ -573,27 +613,27 @@ class ControlStep:
             self._trk_pitch = b_pitch
             return
         if dt_s != self._trk_dt:
-            u = 1.0 / (self.base_tracker_tau_s + dt_s)  # (1 − r)/dt: no division by dt
-            q = dt_s * u  # 1 − r
-            r = 1.0 - q
-            self._trk_gains = (1.0 - r * r * r, 1.5 * q * u * (1.0 + r), q * u * u)
+            self._trk_gains = _tracker_gains(self.base_tracker_tau_s, dt_s)
             self._trk_dt = dt_s
-        g0, g1, g2 = self._trk_gains
-        h = dt_s
-        hh = 0.5 * h * h
-        # x̂⁻ = F·x̂ (constant acceleration over h), then x̂ = x̂⁻ + (g0, g1, g2)·e.
-        v = self.base_roll_rate
-        a = self.base_roll_acc
-        e = b_roll - self._trk_roll - h * v - hh * a
-        self._trk_roll = b_roll - (1.0 - g0) * e
-        self.base_roll_rate = v + h * a + g1 * e
-        self.base_roll_acc = a + g2 * e
-        v = self.base_pitch_rate
-        a = self.base_pitch_acc
-        e = b_pitch - self._trk_pitch - h * v - hh * a
-        self._trk_pitch = b_pitch - (1.0 - g0) * e
-        self.base_pitch_rate = v + h * a + g1 * e
-        self.base_pitch_acc = a + g2 * e
+        (
+            self._trk_roll,
+            self.base_roll_rate,
+            self.base_roll_acc,
+            self._trk_pitch,
+            self.base_pitch_rate,
+            self.base_pitch_acc,
+        ) = _tracker_correct(
+            b_roll,
+            b_pitch,
+            self._trk_roll,
+            self.base_roll_rate,
+            self.base_roll_acc,
+            self._trk_pitch,
+            self.base_pitch_rate,
+            self.base_pitch_acc,
+            dt_s,
+            self._trk_gains,
+        )
 
     def _coast_track(self, b_roll: float, b_pitch: float, dt_s: float) -> None:
         """Advance the coast's own tracker of the inferred base (rad) by dt_s (s): the
@@ -611,26 +651,27 @@ class ControlStep:
             self._ctrk_pitch = b_pitch
             return
         if dt_s != self._ctrk_dt:
-            u = 1.0 / (COAST_TRACKER_TAU_S + dt_s)  # as in _track_base
-            q = dt_s * u
-            r = 1.0 - q
-            self._ctrk_gains = (1.0 - r * r * r, 1.5 * q * u * (1.0 + r), q * u * u)
+            self._ctrk_gains = _tracker_gains(COAST_TRACKER_TAU_S, dt_s)
             self._ctrk_dt = dt_s
-        g0, g1, g2 = self._ctrk_gains
-        h = dt_s
-        hh = 0.5 * h * h
-        v = self.coast_roll_rate
-        a = self.coast_roll_acc
-        e = b_roll - self._ctrk_roll - h * v - hh * a
-        self._ctrk_roll = b_roll - (1.0 - g0) * e
-        self.coast_roll_rate = v + h * a + g1 * e
-        self.coast_roll_acc = a + g2 * e
-        v = self.coast_pitch_rate
-        a = self.coast_pitch_acc
-        e = b_pitch - self._ctrk_pitch - h * v - hh * a
-        self._ctrk_pitch = b_pitch - (1.0 - g0) * e
-        self.coast_pitch_rate = v + h * a + g1 * e
-        self.coast_pitch_acc = a + g2 * e
+        (
+            self._ctrk_roll,
+            self.coast_roll_rate,
+            self.coast_roll_acc,
+            self._ctrk_pitch,
+            self.coast_pitch_rate,
+            self.coast_pitch_acc,
+        ) = _tracker_correct(
+            b_roll,
+            b_pitch,
+            self._ctrk_roll,
+            self.coast_roll_rate,
+            self.coast_roll_acc,
+            self._ctrk_pitch,
+            self.coast_pitch_rate,
+            self.coast_pitch_acc,
+            dt_s,
+            self._ctrk_gains,
+        )
 
     def _coast_motion(self) -> tuple[float, float, float, float]:
         """The base (roll rate, pitch rate rad/s, roll acceleration, pitch acceleration
