@@ -27,10 +27,18 @@ BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 EXTRAS = "dev,bench"
 
 
-def _run(*args: str | Path) -> int:
+def _run(*args: str | Path, env: dict[str, str] | None = None) -> int:
     # Progress on stderr, so that a command's own stdout (bench --json) stays clean.
     print("+", " ".join(str(a) for a in args), file=sys.stderr, flush=True)
-    return subprocess.call([str(a) for a in args], cwd=ROOT)
+    return subprocess.call([str(a) for a in args], cwd=ROOT, env=env)
+
+
+def _compiled_env() -> dict[str, str]:
+    """The environment for ``.venv-compiled``'s commands: without PYTHONPATH, since a
+    source tree on the path would shadow the compiled build."""
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    return env
 
 
 def ensure_env() -> None:
@@ -128,9 +136,7 @@ def ensure_compiled_env() -> None:
 
 def _bench_json(bin_dir: Path, extra: list[str], compiled: bool) -> dict[str, object]:
     cmd = [str(bin_dir / "stewart-balance"), "bench", "--json", *extra]
-    env = dict(os.environ)
-    if compiled:
-        env.pop("PYTHONPATH", None)  # a source tree on the path would shadow the build
+    env = _compiled_env() if compiled else None
     print("+", " ".join(cmd), file=sys.stderr, flush=True)
     out = subprocess.run(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True, check=False)
     if out.returncode != 0:
@@ -183,11 +189,7 @@ def simulate(extra: list[str]) -> int:
     if "--compiled" in extra:
         ensure_compiled_env()
         args = [a for a in extra if a != "--compiled"]
-        env = dict(os.environ)
-        env.pop("PYTHONPATH", None)  # a source tree on the path would shadow the build
-        cmd = [str(COMPILED_BIN / "stewart-balance"), "simulate", *args]
-        print("+", " ".join(cmd), file=sys.stderr, flush=True)
-        return subprocess.call(cmd, cwd=ROOT, env=env)
+        return _run(COMPILED_BIN / "stewart-balance", "simulate", *args, env=_compiled_env())
     return _run(BIN / "stewart-balance", "simulate", *extra)
 
 
