@@ -14,7 +14,12 @@ from stewart_balance.errors import UnreachablePoseError
 from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.kinematics.ik import motor_angles_and_yaw
 
-JACOBIAN_REFRESH_TICKS = 16
+# J changes slowly with the pose, and its error enters the tilt only times the tracking
+# error (second order): refreshed every 16, 32, 64 or 128 ticks the DC `vehicle` figure is
+# 3.837, 3.832, 3.828, 3.843 % (seeds 1-3, 20 s) and a 10° step settles in 0.116, 0.114,
+# 0.116, 0.118 s.  64 (0.128 s at 500 Hz) puts a probe into one tick in 16, not one in 4,
+# which moved the DC step's median.
+JACOBIAN_REFRESH_TICKS = 64
 # The refresh's IK calls (the pose and one step along each of heave, roll, pitch) are
 # spread over the last JACOBIAN_PROBES ticks of each period, one per tick, so that no
 # tick pays for all four (it set the DC step's p99).
