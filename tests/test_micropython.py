@@ -391,9 +391,16 @@ def test_micropython_latch_model_equals_cpython(
     tick.  Alone, not inside the step: the step with this model is not stable without its
     plant (a replay has none: a 1e-12 rad/s change of one gyro sample moves its commands by
     up to 2 rad hundreds of ticks later, on CPython alone; docs/control.md), so an ulp of
-    libm difference would be compared after that amplification, not the arithmetic."""
+    libm difference would be compared after that amplification, not the arithmetic.
+    The recorded run has no rest calibration and does not level (up to 20° of tilt, the
+    commands at the travel limit); the runaway guard would take the model's trust away for
+    most of it, so it is off here: the model's arithmetic is what is compared."""
     cfg = Config()
-    cfg = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, calibrate_s=0.0))
+    cfg = dataclasses.replace(
+        cfg,
+        plant=dataclasses.replace(cfg.plant, calibrate_s=0.0),
+        controller=dataclasses.replace(cfg.controller, servo_latch_guard_rate_rad_s=0.0),
+    )
     step, args, _ = record_closed_loop(cfg, "servo_latch", TICKS)
     assert step.latch_model is not None
     # The model's inputs in the run: last tick's commands and commanded tilt, this tick's

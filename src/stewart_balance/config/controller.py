@@ -264,6 +264,32 @@ class ControllerConfig:
     servo_latch_accel_s2: float = setting(
         0.00079, "Latch model: servo_prediction_accel_s2 with it, s².", low=0.0, high=0.1
     )
+    servo_latch_guard_rate_rad_s: float = setting(
+        60.0,
+        "Latch model's runaway guard: while the RMS rate of the three motor commands "
+        "(root of the sum of their squares, smoothed over servo_latch_guard_tau_s) is above "
+        "this the latch model is not trusted (the delay + lag model takes over): a servo that "
+        "does not follow, or no plant, lets the loop through the model run away. rad/s; "
+        "fault-free runs peak at 30 (the ringing after the switch to the latch model), a "
+        "runaway reaches several hundred (docs/control.md); 0 = no guard.",
+        low=0.0,
+        high=1000.0,
+    )
+    servo_latch_guard_tau_s: float = setting(
+        0.02,
+        "Latch model's runaway guard: time constant of the smoothing of the squared command "
+        "rate, s.",
+        low=0.0,
+        low_open=True,
+        high=1.0,
+    )
+    servo_latch_guard_hold_s: float = setting(
+        1.0,
+        "Latch model's runaway guard: the latch model stays untrusted this long after the "
+        "last tick above the rate, s.",
+        low=0.0,
+        high=60.0,
+    )
     base_rate_tau_s: float = setting(
         0.015,
         "Time constant of the filters on the inferred base tilt rate and acceleration, s "

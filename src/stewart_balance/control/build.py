@@ -164,4 +164,7 @@ def latch_model_from_config(cfg: Config) -> ServoLatchModel:
         viscous_nms_rad=c.servo_model_viscous_nms_rad,
         coulomb_nm=c.servo_model_coulomb_nm,
         output_delay_ticks=round(c.servo_model_output_delay_s * c.rate_hz),
+        guard_rate_rad_s=c.servo_latch_guard_rate_rad_s,
+        guard_tau_s=c.servo_latch_guard_tau_s,
+        guard_hold_s=c.servo_latch_guard_hold_s,
     )

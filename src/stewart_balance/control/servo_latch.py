@@ -108,6 +108,17 @@ class ServoLatchModel:
         "trusted",
         "_dt0",
         "_off_s",
+        "guard_rate_rad_s",
+        "guard_tau_s",
+        "guard_hold_s",
+        "guard_trips",
+        "_guard_lim2",
+        "_guard_a",
+        "_guard_k",
+        "_guard_s2",
+        "_guard_left_s",
+        "_prev_cmd",
+        "_trusted_before",
     )
 
     def __init__(
@@ -123,8 +134,20 @@ class ServoLatchModel:
         viscous_nms_rad: float = 0.005,
         coulomb_nm: float = 0.02,
         output_delay_ticks: int = 2,
+        guard_rate_rad_s: float = 0.0,
+        guard_tau_s: float = 0.02,
+        guard_hold_s: float = 1.0,
     ) -> None:
         self.frame = frame
+        # The runaway guard (see follow): off with a rate of 0.
+        self.guard_rate_rad_s = guard_rate_rad_s
+        self.guard_tau_s = guard_tau_s
+        self.guard_hold_s = guard_hold_s
+        r = guard_rate_rad_s
+        self._guard_lim2 = r * r if r > 0.0 else math.inf
+        self._guard_a = 0.0
+        self._guard_k = 0.0
+        self.guard_trips = 0  # times the guard took the trust away (kept over reset())
         self.dead_band_rad = dead_band_rad
         self.kp = 1.0 / proportional_band_rad
         tau0 = stall_torque_nm + coulomb_nm
@@ -154,6 +177,12 @@ class ServoLatchModel:
         """The speed's decay over one tick of dt_s (s)."""
         self._dt = dt_s
         self._decay = math.exp(-dt_s * self.inv_inertia / self._inv_damp)
+        # the guard's smoothing over one tick, and the same per (rad/tick)² of command change
+        tau = self.guard_tau_s
+        a = 1.0 - math.exp(-dt_s / tau) if tau > 0.0 else 1.0
+        self._guard_a = a
+        # (a = 0 for a dt far below tau: dt² may underflow too)
+        self._guard_k = a / (dt_s * dt_s) if a > 0.0 else 0.0
 
     def reset(self, frame_too: bool = True) -> None:
         """At rest at home; ``frame_too``: the frame estimate restarted as well (not after
@@ -171,6 +200,10 @@ class ServoLatchModel:
         self._dt0 = 0.0
         # after a restart (the safe pose) the delay + lag model first, as after an overrun
         self._off_s = OFF_PERIOD_HOLD_S
+        self._guard_s2 = 0.0
+        self._guard_left_s = 0.0
+        self._prev_cmd = (h, h, h)
+        self._trusted_before = False
         if frame_too:
             self.frame.reset()
 
@@ -200,7 +233,37 @@ class ServoLatchModel:
             self._off_s = OFF_PERIOD_HOLD_S
         elif self._off_s > 0.0:
             self._off_s -= dt_s
-        self.trusted = self.frame.locked and self._off_s <= 0.0
+        if dt_s != self._dt:
+            self._set_dt(dt_s)
+        # The runaway guard.  The loop command -> model tilt -> inferred base -> command has
+        # gain above one and only the servos' real motion cancels it: a servo that does not
+        # follow (jammed, overloaded, no supply) or no plant at all (a replay) lets it run
+        # away, and then the commands change far faster than any servo can move.  s² is
+        # the smoothed (guard_tau_s) squared rate of the three motor commands (rad²/s²,
+        # summed); above guard_rate_rad_s² the model loses the trust for guard_hold_s
+        # counted from the last tick above it (docs/control.md).
+        # The commands of the first tick after a change of trust step by design (the other
+        # model's tilt, the other prediction settings): that change is not counted.
+        p = self._prev_cmd
+        self._prev_cmd = (commands[0], commands[1], commands[2])
+        was = self.trusted
+        s2 = self._guard_s2
+        if was == self._trusted_before:
+            d0 = commands[0] - p[0]
+            d1 = commands[1] - p[1]
+            d2 = commands[2] - p[2]
+            s2 += self._guard_k * (d0 * d0 + d1 * d1 + d2 * d2) - self._guard_a * s2
+        else:
+            s2 -= self._guard_a * s2
+        self._trusted_before = was
+        self._guard_s2 = s2
+        if s2 > self._guard_lim2:
+            if was and self._guard_left_s <= 0.0:
+                self.guard_trips += 1
+            self._guard_left_s = self.guard_hold_s
+        elif self._guard_left_s > 0.0:
+            self._guard_left_s -= dt_s
+        self.trusted = self.frame.locked and self._off_s <= 0.0 and self._guard_left_s <= 0.0
         latched = self.latched
         # A latch at share 1 − f of the tick: this tick's single step drives towards the
         # mean command over it, old + f·(new − old) (a fast move would otherwise be a
@@ -212,8 +275,6 @@ class ServoLatchModel:
         kp = self.kp
         tau0 = self.tau0
         tc = self.coulomb
-        if dt_s != self._dt:
-            self._set_dt(dt_s)
         decay = self._decay
         inv_damp = self._inv_damp
         c0, c1, c2 = latched
