@@ -24,7 +24,7 @@ from scipy.integrate import quad
 from scipy.spatial.transform import Rotation
 
 from stewart_balance.config import Config
-from stewart_balance.control import flags
+from stewart_balance.control import flags, loop
 from stewart_balance.control.build import control_step_from_config
 from stewart_balance.control.loop import ControlStep
 
@@ -115,16 +115,37 @@ def test_coasting_levels_a_base_turning_at_a_constant_rate() -> None:
     assert moved > math.radians(2.0)
 
 
-@pytest.mark.parametrize("own", [False, True])
-def test_the_default_fade_extrapolates_by_the_integral_of_the_faded_rate(own: bool) -> None:
+# How far the coast tracker's rate must move the blend (control/loop.py _coast_motion):
+# None = still from the warm-up (its RMS rate ~0), else the RMS rate set, rad/s.
+_LO, _HI = loop.COAST_MOVING_LO_RAD_S, loop.COAST_MOVING_HI_RAD_S
+
+
+@pytest.mark.parametrize(
+    ("own", "rms", "w"),
+    [
+        (False, None, 0.0),
+        (False, 2.0 * _HI, 0.0),  # off: never the coast tracker's, however the base moves
+        (True, None, 0.0),  # on, a still base: the step's
+        (True, 0.5 * (_LO + _HI), 0.5),  # half way: the mean of the two
+        (True, 0.75 * _LO + 0.25 * _HI, 0.25),
+        (True, 2.0 * _HI, 1.0),  # a moving base: the coast tracker's
+    ],
+)
+def test_the_default_fade_extrapolates_by_the_integral_of_the_faded_rate(
+    own: bool, rms: float | None, w: float
+) -> None:
     """Default τ = 0.1 s: after g the base is taken as b0 + ∫₀^g ḃ0·e^(−t/τ) dt (scipy
-    quadrature), one latency ahead with the faded rate: the step's own rate by default,
-    the coast tracker's with ``coast_own_tracker`` on (the other is set to something else)."""
+    quadrature), one latency ahead with the faded rate, ḃ0 the step's own rate by default;
+    with ``coast_own_tracker`` on the coast tracker's on a moving base, the step's on a
+    still one, and w·(coast tracker's) + (1 − w)·(step's) in between."""
     step = warmed(own=own)
+    if rms is not None:
+        step._ctrk_s2 = rms * rms
     step.base_roll, step.base_pitch = 0.01, -0.02
-    used, other = (0.3, 0.2), (-5.0, 4.0)  # rad/s: the other must not be used
-    step.coast_roll_rate, step.coast_pitch_rate = used if own else other
-    step.base_roll_rate, step.base_pitch_rate = other if own else used
+    coast_rate, step_rate = (0.3, 0.2), (-0.2, 0.1)  # rad/s: far apart for the test
+    step.coast_roll_rate, step.coast_pitch_rate = coast_rate
+    step.base_roll_rate, step.base_pitch_rate = step_rate
+    rate = [b + w * (c - b) for c, b in zip(coast_rate, step_rate, strict=True)]
     step.int_roll = step.int_pitch = 0.0
     tau = 0.1
     T = step.latency_s
@@ -133,7 +154,7 @@ def test_the_default_fade_extrapolates_by_the_integral_of_the_faded_rate(own: bo
         g = k * DT
         reach = quad(lambda t: math.exp(-t / tau), 0.0, g)[0]
         fade = math.exp(-g / tau)
-        truth = (0.01 + 0.3 * (reach + fade * T), -0.02 + 0.2 * (reach + fade * T))
+        truth = (0.01 + rate[0] * (reach + fade * T), -0.02 + rate[1] * (reach + fade * T))
         # rad: 1e-6 for the parasitic-yaw lag of one tick and rounding (tick 1 levels
         # with the yaw of the level pose the test jumped from)
         if k > 1:

@@ -12,10 +12,11 @@ gives the reasons for them).
 Draws that miss the band are strict xfails naming the measured cause (docs/faults.md D5),
 so they turn into failures the day they pass and the expectation has to follow.
 
-The coast's own 5 ms base tracker (`[runtime] coast_own_tracker`, off by default:
-docs/faults.md D5 change 8) is judged on the same ten draws too: with it none misses the
-band (seed 2 at 3.0 and 3.5 s and seed 3 at 3.5 s: 3.44°, 3.85°, 3.87° -> 2.06°, 1.40°,
-2.96°, the last with 0.04° to spare).
+By default the coast extrapolates from its own 5 ms base tracker on a moving base
+(`[runtime] coast_own_tracker`, docs/faults.md D5 changes 8 and 9): none of the ten misses the
+band.  The same ten draws are judged with it off too (the step's 14.7 ms tracker, the default
+before): seed 2 at 3.0 and 3.5 s and seed 3 at 3.5 s miss it (3.44°, 3.85°, 3.87°; with it
+on 2.06°, 1.40°, 2.96°, the last with 0.04° to spare).
 """
 
 import dataclasses
@@ -47,9 +48,9 @@ _GAP = (
     "turn: the servo base tracker's acceleration lags the base's by ~50 ms); the FIFO "
     "catch-up fixes the estimate after the gap, not the gap (docs/faults.md D5)"
 )
-KNOWN_MISSES: dict[tuple[int, float], str] = {(2, 3.0): _GAP, (2, 3.5): _GAP, (3, 3.5): _GAP}
-# With the coast's own tracker on (docs/faults.md D5 change 8).
-KNOWN_MISSES_OWN: dict[tuple[int, float], str] = {}
+KNOWN_MISSES: dict[tuple[int, float], str] = {}
+# With the coast's own tracker off (docs/faults.md D5 change 8).
+KNOWN_MISSES_OFF: dict[tuple[int, float], str] = {(2, 3.0): _GAP, (2, 3.5): _GAP, (3, 3.5): _GAP}
 
 
 class Judged:
@@ -101,10 +102,12 @@ def judged(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, float], 
 
 
 @pytest.fixture(scope="module")
-def judged_own(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, float], Judged]:
-    """The same ten draws with the coast's own base tracker on in every control step built."""
-    root = tmp_path_factory.mktemp("d5own")
-    cfg = dataclasses.replace(CFG, runtime=dataclasses.replace(CFG.runtime, coast_own_tracker=True))
+def judged_off(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, float], Judged]:
+    """The same ten draws with the coast's own base tracker off in every control step built."""
+    root = tmp_path_factory.mktemp("d5off")
+    cfg = dataclasses.replace(
+        CFG, runtime=dataclasses.replace(CFG.runtime, coast_own_tracker=False)
+    )
     return {(s, o): _judge(root / f"s{s}-{o}", s, o, cfg) for s, o in DRAWS}
 
 
@@ -133,10 +136,10 @@ def test_misses_stay_known(judged: dict[tuple[int, float], Judged]) -> None:
             assert j.checks["band"], f"{draw}: {j.text}"
 
 
-@pytest.mark.parametrize("draw", [_param(d, KNOWN_MISSES_OWN) for d in DRAWS])
-def test_timeouts_ride_through_with_the_coasts_own_tracker(
-    judged_own: dict[tuple[int, float], Judged], draw: tuple[int, float]
+@pytest.mark.parametrize("draw", [_param(d, KNOWN_MISSES_OFF) for d in DRAWS])
+def test_timeouts_ride_through_without_the_coasts_own_tracker(
+    judged_off: dict[tuple[int, float], Judged], draw: tuple[int, float]
 ) -> None:
-    j = judged_own[draw]
+    j = judged_off[draw]
     failed = [k for k, ok in j.checks.items() if not ok]
     assert not failed, f"{draw}: {', '.join(failed)}: {j.text}"

@@ -139,8 +139,9 @@ class ControllerConfig:
         "estimated from the gyro, then the servo's dead band, P drive, torque-speed line and "
         "inertia) with the servo_latch_* prediction settings, once the frame phase is known; "
         "until then, and after overruns and restarts, the delay + lag model. Off: it met 5 % "
-        "on vehicle (3.4 %) but regressed a 12° proportional band and three fault-matrix "
-        "cases (docs/control.md).",
+        "on vehicle (3.4 %) but needs the servo identified (a 12° proportional band doubles "
+        "its error with the datasheet's parameters) and costs 6 µs a tick in CPython "
+        "(docs/control.md).",
     )
     servo_frame_period_s: float = setting(
         0.020,

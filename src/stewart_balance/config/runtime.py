@@ -86,12 +86,13 @@ class RuntimeConfig:
         high=10.0,
     )
     coast_own_tracker: bool = setting(
-        False,
-        "Servos: the coast extrapolates from its own base tracker with 5 ms poles instead of "
-        "the step's (14.7 ms), whose acceleration lags the base's by ~50 ms.  Over 100 ms of "
-        "IMU timeouts on the rig it keeps the platform within the 3° band in 10 of 10 "
-        "draws (7 of 10 without), but on a still base a 20 ms NACK burst then moves the "
-        "coasted commands 2.5x as far as the fault-free loop does (docs/faults.md D5).",
+        True,
+        "Servos: on a moving base the coast extrapolates from its own base tracker with 5 ms "
+        "poles instead of the step's (14.7 ms), whose acceleration lags the base's by ~50 ms; "
+        "on a still base (its RMS rate below 8 °/s, blended up to 16 °/s) from the step's, "
+        "which carries less of the servo loop's limit cycle.  Over 100 ms of IMU timeouts on "
+        "the rig it keeps the platform within the 3° band in 10 of 10 draws (7 of 10 "
+        "without); the rig's sustained overruns 0.92° instead of 2.88° (docs/faults.md D5).",
     )
     pca9685_oscillator_hz: float = setting(
         25.0e6,

@@ -73,6 +73,17 @@ STALE_GAP_S = 0.05
 # 2.10° mean peak against 2.55° with the step's 14.7 ms tracker (8 and 11 ms: 2.17°,
 # 2.32°): a plateau, in which 5 ms sits on the slow side (faster poles pass more noise).
 COAST_TRACKER_TAU_S = 0.005
+# ... but only on a base that moves.  On a still base the servo loop's ~6 Hz limit cycle is
+# all the coast tracker sees, and its faster poles carry more of it into a coasted gap than
+# the step's tracker does (a 20 ms NACK burst on level-hold moved the commands 2.5 times as
+# far as the fault-free loop's).  The coast blends from the step's rate and acceleration to
+# its own ones as the coast tracker's rate, RMS over COAST_MOVING_TAU_S, goes from
+# COAST_MOVING_LO_RAD_S to COAST_MOVING_HI_RAD_S.  Measured (from 2 s on, 12 s runs, τ 0.5 s):
+# level-hold 3.4-4.6 °/s (seeds 1-3), vehicle 21.5-30.4 °/s at least and 35-45 °/s median
+# (seeds 1-5), sine 48-50 °/s; τ 0.25 or 1 s gave the same separation.
+COAST_MOVING_TAU_S = 0.5
+COAST_MOVING_LO_RAD_S = math.radians(8.0)
+COAST_MOVING_HI_RAD_S = math.radians(16.0)
 KEEP_S = 1.0
 # Knocks (docs/faults.md D2): the accelerometer is held at its last accepted reading while
 # |specific force| is more than ACC_GATE_M_S2 from g (0.3 g: the vehicle scenario's 0.5 m/s²
@@ -268,6 +279,7 @@ class ControlStep:
         "_ctrk_dt",
         "_ctrk_gains",
         "_ctrk_on",
+        "_ctrk_s2",
         "coast_own_tracker",
         "latch_model",
         "latch_prediction",
@@ -458,6 +470,7 @@ class ControlStep:
         self._ctrk_roll = 0.0
         self._ctrk_pitch = 0.0
         self._ctrk_on = False  # True once _coast_track has run: coast() uses its estimate
+        self._ctrk_s2 = 0.0  # its rate's mean square over COAST_MOVING_TAU_S (rad²/s²)
         base_reset = getattr(self.base_estimator, "reset", None)
         if base_reset is not None:
             base_reset()
@@ -672,21 +685,43 @@ class ControlStep:
             dt_s,
             self._ctrk_gains,
         )
+        r2 = (
+            self.coast_roll_rate * self.coast_roll_rate
+            + self.coast_pitch_rate * self.coast_pitch_rate
+        )
+        self._ctrk_s2 += dt_s / (COAST_MOVING_TAU_S + dt_s) * (r2 - self._ctrk_s2)
 
     def _coast_motion(self) -> tuple[float, float, float, float]:
         """The base (roll rate, pitch rate rad/s, roll acceleration, pitch acceleration
-        rad/s²) a coasted gap extrapolates from: the coast tracker's once it runs
-        (:meth:`_coast_track`: ``coast_own_tracker`` on, servos with the base tracker),
-        else the step's own (the default; DC motors' filtered differences, the two-IMU
-        step)."""
-        if self._ctrk_on and self.coast_own_tracker:
+        rad/s²) a coasted gap extrapolates from: once the coast tracker runs
+        (:meth:`_coast_track`: ``coast_own_tracker`` on, servos with the base tracker), its
+        own on a moving base and the step's on a still one, blended in between by the
+        coast tracker's RMS rate (COAST_MOVING_LO_RAD_S .. COAST_MOVING_HI_RAD_S); else the
+        step's own (DC motors' filtered differences, the two-IMU step)."""
+        rr = self.base_roll_rate
+        pr = self.base_pitch_rate
+        ar = self.base_roll_acc
+        ap = self.base_pitch_acc
+        if not (self._ctrk_on and self.coast_own_tracker):
+            return rr, pr, ar, ap
+        w = (math.sqrt(self._ctrk_s2) - COAST_MOVING_LO_RAD_S) / (
+            COAST_MOVING_HI_RAD_S - COAST_MOVING_LO_RAD_S
+        )
+        if w <= 0.0:
+            return rr, pr, ar, ap
+        if w >= 1.0:
             return (
                 self.coast_roll_rate,
                 self.coast_pitch_rate,
                 self.coast_roll_acc,
                 self.coast_pitch_acc,
             )
-        return self.base_roll_rate, self.base_pitch_rate, self.base_roll_acc, self.base_pitch_acc
+        return (
+            rr + w * (self.coast_roll_rate - rr),
+            pr + w * (self.coast_pitch_rate - pr),
+            ar + w * (self.coast_roll_acc - ar),
+            ap + w * (self.coast_pitch_acc - ap),
+        )
 
     def step_with_base(
         self,
