@@ -1,0 +1,126 @@
+"""``stewart-balance identify``: the servos' parameters from the platform IMU (on the rig,
+or --dry-run on the emulated rig); docs/identification.md."""
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from stewart_balance.cli.common import add_config_option, add_json_option, config_of, print_json
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "identify",
+        help="identify the servos' parameters from the platform IMU (--dry-run: emulated)",
+        description=(
+            "With the base still, step each crank in turn (0.3° to 20°, up and back) while "
+            "the MPU-6050's FIFO is read at 1 kHz; integrate the gyro to each crank's angle "
+            "through the mechanism's FK and fit the latch model's servo step to it. Writes "
+            "recording.csv, identification.json, servo_model.toml (the [controller] "
+            "servo_model_* settings) and identification.png into --output. SIGINT/SIGTERM "
+            "drive the servos home and switch the outputs off."
+        ),
+    )
+    add_config_option(p)
+    add_json_option(p)
+    p.add_argument("--dry-run", action="store_true", help="emulated devices, simulated plant")
+    p.add_argument("--output", required=True, metavar="DIR", help="folder for the results")
+    p.add_argument("--seed", type=int, default=None, help="dry run: seed of every random stream")
+    p.add_argument(
+        "--payload",
+        action="store_true",
+        help="a payload is on the platform: fit a steady load per crank too",
+    )
+    p.add_argument(
+        "--dlpf-cfg",
+        type=int,
+        default=None,
+        help="the IMU's DLPF_CFG during the experiment, 1..6 (default 1: 188 Hz, 1.9 ms)",
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip identification.png")
+    p.set_defaults(func=run)
+
+
+def _progress(enabled: bool) -> tuple[Any, Any]:
+    if not enabled:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=100, unit="%", leave=False, file=sys.stderr, bar_format="{l_bar}{bar}| {n:.0f}%"
+    )
+
+    def show(share: float) -> None:
+        n = round(100.0 * share)
+        if n != bar.n:
+            bar.n = n
+            bar.refresh()
+
+    return bar, show
+
+
+def run(args: argparse.Namespace) -> int:
+    from stewart_balance.analysis.servo_identify import (
+        ServoGuess,
+        identify,
+        json_safe,
+        write_outputs,
+    )
+    from stewart_balance.errors import ConfigError
+    from stewart_balance.runtime.identify import DLPF_CFG, identify_session
+
+    cfg = config_of(args)
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError("--seed", args.seed, "must be >= 0")
+    dlpf = DLPF_CFG if args.dlpf_cfg is None else args.dlpf_cfg
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--output", str(out), "must be a folder (a file of that name exists)")
+    out.mkdir(parents=True, exist_ok=True)
+    bar, show = _progress(sys.stderr.isatty() or not args.json)
+    try:
+        rec = identify_session(cfg, args.dry_run, args.seed, dlpf_cfg=dlpf, progress=show)
+    finally:
+        if bar is not None:
+            bar.close()
+    geometry = cfg.geometry.to_geometry()
+    guess = ServoGuess.from_controller(cfg.controller)
+    report, datas = identify(rec, geometry, guess, args.payload)
+    report["dry_run"] = args.dry_run
+    report["payload"] = args.payload
+    paths = write_outputs(out, rec, datas, report)
+    if not args.no_plots:
+        from stewart_balance.analysis.identify_plots import plot_identification
+
+        paths["plot"] = str(plot_identification(datas, out / "identification.png"))
+    report["files"] = paths
+    if args.json:
+        print_json(json_safe(report))
+        return 0
+    mode = "dry run" if args.dry_run else "hardware"
+    print(f"{mode}: {report['samples']} IMU samples, {len(datas)} cranks")
+    s = report["servo"]
+    for name, label, unit in (
+        ("dead_band_deg", "dead band", "°"),
+        ("proportional_band_deg", "proportional band", "°"),
+        ("speed_s_per_60deg", "no-load speed", " s/60°"),
+        ("inertia_kgm2", "inertia", " kg·m²"),
+        ("coulomb_nm", "Coulomb friction", " N·m"),
+    ):
+        v = s[name]
+        print(
+            f"  {label:<18} {v['value']:.4g} ± {v['std']:.2g}{unit} "
+            f"(cranks differ by {v['spread']:.2g})"
+        )
+    for f in report["cranks"]:
+        poor = ", ".join(f["poorly_determined"]) or "none"
+        acc = f["accel_check_rms_deg"]
+        acc_s = f"{acc:.2f}°" if acc is not None and math.isfinite(acc) else "n/a"
+        print(
+            f"  crank {f['crank']}: residual {f['residual_rms_deg']:.3f}° RMS, gyro vs "
+            f"accelerometer at rest {acc_s} RMS, poorly determined: {poor}"
+        )
+    print(f"settings to paste: {paths['snippet']}")
+    return 0
