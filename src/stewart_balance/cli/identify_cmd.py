@@ -43,22 +43,33 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _progress(enabled: bool) -> tuple[Any, Any]:
+def _progress(enabled: bool) -> tuple[list[Any], Any]:
+    """A tqdm bar on stderr, opened at the first report (so an error before the
+    experiment starts prints its line alone)."""
+    bars: list[Any] = []
     if not enabled:
-        return None, None
-    from tqdm import tqdm
-
-    bar = tqdm(
-        total=100, unit="%", leave=False, file=sys.stderr, bar_format="{l_bar}{bar}| {n:.0f}%"
-    )
+        return bars, None
 
     def show(share: float) -> None:
+        if not bars:
+            from tqdm import tqdm
+
+            bars.append(
+                tqdm(
+                    total=100,
+                    unit="%",
+                    leave=False,
+                    file=sys.stderr,
+                    bar_format="identify {l_bar}{bar}| {n:.0f}%",
+                )
+            )
+        bar = bars[0]
         n = round(100.0 * share)
         if n != bar.n:
             bar.n = n
             bar.refresh()
 
-    return bar, show
+    return bars, show
 
 
 def run(args: argparse.Namespace) -> int:
@@ -79,11 +90,11 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ConfigError("--output", str(out), "must be a folder (a file of that name exists)")
     out.mkdir(parents=True, exist_ok=True)
-    bar, show = _progress(sys.stderr.isatty() or not args.json)
+    bars, show = _progress(sys.stderr.isatty() or not args.json)
     try:
         rec = identify_session(cfg, args.dry_run, args.seed, dlpf_cfg=dlpf, progress=show)
     finally:
-        if bar is not None:
+        for bar in bars:
             bar.close()
     geometry = cfg.geometry.to_geometry()
     guess = ServoGuess.from_controller(cfg.controller)
