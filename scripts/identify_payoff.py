@@ -13,7 +13,8 @@ import statistics
 import tomllib
 from typing import Any
 
-from stewart_balance.analysis.servo_identify import ServoGuess, identify, snippet
+from stewart_balance.analysis.identify_report import snippet
+from stewart_balance.analysis.servo_identify import ServoGuess, identify
 from stewart_balance.config import config_from_mapping
 from stewart_balance.runtime.identify import identify_session
 from stewart_balance.sim.simulator import simulate

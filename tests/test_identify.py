@@ -1,4 +1,5 @@
-"""Servo identification (runtime/identify.py, analysis/servo_identify.py, ``identify``).
+"""Servo identification (runtime/identify.py, analysis/servo_identify.py and identify_report.py,
+``identify``).
 
 On the emulated rig the servos are actuators/servo.py's ServoMotor with the [motor]
 settings; the fit must find those settings back.  One crank per case keeps each test at a
@@ -14,12 +15,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from stewart_balance.analysis.servo_identify import (
-    ServoGuess,
-    crank_data,
-    identify,
-    snippet,
-)
+from stewart_balance.analysis.identify_report import snippet
+from stewart_balance.analysis.servo_identify import ServoGuess, crank_data, identify
 from stewart_balance.cli.main import main
 from stewart_balance.config import config_from_mapping
 from stewart_balance.errors import ConfigError

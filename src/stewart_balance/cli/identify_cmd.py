@@ -73,12 +73,8 @@ def _progress(enabled: bool) -> tuple[list[Any], Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stewart_balance.analysis.servo_identify import (
-        ServoGuess,
-        identify,
-        json_safe,
-        write_outputs,
-    )
+    from stewart_balance.analysis.identify_report import json_safe, write_outputs
+    from stewart_balance.analysis.servo_identify import ServoGuess, identify
     from stewart_balance.errors import ConfigError
     from stewart_balance.runtime.identify import DLPF_CFG, identify_session
 

@@ -1,0 +1,110 @@
+"""The outputs of ``stewart-balance identify``: recording.csv, identification.json and the
+``servo_model.toml`` snippet (analysis/servo_identify.py computes what they hold)."""
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stewart_balance.analysis.servo_identify import CrankData
+from stewart_balance.runtime.identify import Recording
+
+
+def snippet(report: dict[str, Any]) -> str:
+    """The ``[controller] servo_model_*`` settings of the combined fit, as TOML."""
+    s = report["servo"]
+    fx = report["fixed"]
+    lines = [
+        "# Identified by `stewart-balance identify` (docs/identification.md): paste into the",
+        "# [controller] table of your config and set servo_latch_model = true to use them.",
+        "[controller]",
+        f"servo_model_speed_s_per_60deg = {s['speed_s_per_60deg']['value']:.6g}",
+        f"servo_model_stall_torque_kgf_cm = {fx['stall_torque_kgf_cm']:.6g}"
+        "  # kept: not identifiable without a load",
+        f"servo_model_dead_band_deg = {s['dead_band_deg']['value']:.6g}",
+        f"servo_model_proportional_band_deg = {s['proportional_band_deg']['value']:.6g}",
+        f"servo_model_inertia_kgm2 = {s['inertia_kgm2']['value']:.6g}",
+        f"servo_model_viscous_nms_rad = {fx['viscous_nms_rad']:.6g}"
+        "  # kept: the model has no term in it",
+        f"servo_model_coulomb_nm = {s['coulomb_nm']['value']:.6g}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+RECORDING_COLUMNS = (
+    "time_s",
+    "acc_x_m_s2",
+    "acc_y_m_s2",
+    "acc_z_m_s2",
+    "gyro_x_rad_s",
+    "gyro_y_rad_s",
+    "gyro_z_rad_s",
+    "motor_cmd_rad_0",
+    "motor_cmd_rad_1",
+    "motor_cmd_rad_2",
+    "active_crank",
+    "crank_angle_rad",
+    "fitted_crank_angle_rad",
+)
+TRUTH_COLUMNS = ("motor_angle_rad_0", "motor_angle_rad_1", "motor_angle_rad_2")
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float as None (JSON null: not determined)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    return value
+
+
+def recording_table(rec: Recording, datas: Sequence[CrankData], report: dict[str, Any]) -> Any:
+    """The recording as one array, columns RECORDING_COLUMNS (+ TRUTH_COLUMNS in a dry
+    run): per sample the IMU, the commands written by then (rad, as the counts stand
+    for them), the crank that moves in that part (−1: none) with its angle from the gyro
+    and the fitted model's (rad, absolute: home + start offset + change)."""
+    t = np.asarray(rec.sample_time_s)
+    n = len(t)
+    wt = np.array([c[0] for c in rec.commands])
+    k = np.searchsorted(wt, t, side="right") - 1
+    cmds = np.array([c[1:] for c in rec.commands])[np.maximum(k, 0)]
+    cols = [t[:, None], np.asarray(rec.samples), cmds]
+    active = np.full(n, -1.0)
+    meas = np.full(n, np.nan)
+    fit = np.full(n, np.nan)
+    for cd, f in zip(datas, report["cranks"], strict=True):
+        start = rec.home_rad + math.radians(f["parameters"]["start_offset_deg"])
+        active[cd.index] = cd.crank
+        meas[cd.index] = start + cd.angle
+        fit[cd.index] = start + cd.fitted
+    cols += [active[:, None], meas[:, None], fit[:, None]]
+    if rec.truth:
+        cols.append(np.asarray(rec.truth))
+    return np.hstack(cols)
+
+
+def write_outputs(
+    out: Path, rec: Recording, datas: Sequence[CrankData], report: dict[str, Any]
+) -> dict[str, str]:
+    """recording.csv, identification.json, servo_model.toml into folder ``out``; returns
+    their paths by kind."""
+    table = recording_table(rec, datas, report)
+    header = RECORDING_COLUMNS + (TRUTH_COLUMNS if rec.truth else ())
+    paths = {
+        "recording": out / "recording.csv",
+        "report": out / "identification.json",
+        "snippet": out / "servo_model.toml",
+    }
+    np.savetxt(
+        paths["recording"], table, delimiter=",", header=",".join(header), comments="", fmt="%.9g"
+    )
+    text = json.dumps(json_safe(report), indent=2, allow_nan=False)
+    paths["report"].write_text(text + "\n", "utf-8")
+    paths["snippet"].write_text(snippet(report), "utf-8")
+    return {k: str(v) for k, v in paths.items()}
