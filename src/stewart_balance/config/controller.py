@@ -139,8 +139,8 @@ class ControllerConfig:
         "estimated from the gyro, then the servo's dead band, P drive, torque-speed line and "
         "inertia) with the servo_latch_* prediction settings, once the frame phase is known; "
         "until then, and after overruns and restarts, the delay + lag model. Off: it met 5 % "
-        "on vehicle (3.4 %) but needs the servo identified (a 12° proportional band doubles "
-        "its error with the datasheet's parameters) and costs 6 µs a tick in CPython "
+        "on vehicle (3.4 %) but needs the servo identified (on a servo with a 12° proportional "
+        "band the datasheet's parameters give 9-14 %; `identify` measures them) and costs 6 µs a tick in CPython "
         "(docs/control.md).",
     )
     servo_frame_period_s: float = setting(
