@@ -4,6 +4,7 @@ import dataclasses
 import math
 
 from stewart_balance.config.fields import setting
+from stewart_balance.errors import ConfigError
 
 LEVELLING_MODES = ("exact", "paper")
 ANTI_WINDUP_MODES = ("clamp", "back-calculation")
@@ -140,8 +141,8 @@ class ControllerConfig:
         "inertia) with the servo_latch_* prediction settings, once the frame phase is known; "
         "until then, and after overruns and restarts, the delay + lag model. Off: it met 5 % "
         "on vehicle (3.4 %) but needs the servo identified (on a servo with a 12° proportional "
-        "band the datasheet's parameters give 9-14 %; `identify` measures them) and costs 6 µs a tick in CPython "
-        "(docs/control.md).",
+        "band the datasheet's parameters give 9-14 %; `identify` measures them) and costs "
+        "6 µs a tick in CPython (docs/control.md).",
     )
     servo_frame_period_s: float = setting(
         0.020,
@@ -241,6 +242,16 @@ class ControllerConfig:
     )
     servo_model_coulomb_nm: float = setting(
         0.02, "Latch model: output-side Coulomb friction, N·m (identify).", low=0.0
+    )
+    servo_model_load_nm: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0),
+        "Latch model: steady external torque on each crank's servo (legs 0, 1, 2), N·m, "
+        "positive towards positive motor angle (a weight pulling a crank down is negative); "
+        "each smaller in size than the stall torque. The servo then rests off its command "
+        "where its P drive holds the load. `identify --payload` measures it with the "
+        "payload on (docs/identification.md).",
+        low=-10.0,
+        high=10.0,
     )
     servo_model_output_delay_s: float = setting(
         0.005,
@@ -370,6 +381,16 @@ class ControllerConfig:
         "Motor PID anti-windup: conditional integration or back-calculation.",
         choices=ANTI_WINDUP_MODES,
     )
+
+    def check(self, prefix: str) -> None:
+        stall_nm = self.servo_model_stall_torque_kgf_cm * 0.0980665
+        if any(not abs(v) < stall_nm for v in self.servo_model_load_nm):
+            raise ConfigError(
+                f"{prefix}.servo_model_load_nm",
+                list(self.servo_model_load_nm),
+                f"each load must be smaller in size than servo_model_stall_torque_kgf_cm "
+                f"({stall_nm:.4g} N·m): a larger one back-drives the servo",
+            )
 
     def response_model(self, dc: bool) -> tuple[float, float, float, float]:
         """(delay s, lag s, top tilt rate rad/s, dead band rad) of how the mechanism follows

@@ -167,4 +167,5 @@ def latch_model_from_config(cfg: Config) -> ServoLatchModel:
         guard_rate_rad_s=c.servo_latch_guard_rate_rad_s,
         guard_tau_s=c.servo_latch_guard_tau_s,
         guard_hold_s=c.servo_latch_guard_hold_s,
+        load_nm=c.servo_model_load_nm,
     )

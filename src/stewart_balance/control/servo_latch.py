@@ -26,20 +26,24 @@ def _servo_tick(
     decay: float,
     inv_damp: float,
     half_dt: float,
+    load: float,
 ) -> tuple[float, float]:
     """One servo over one tick (ServoLatchModel.follow): target ``c``, angle ``th`` (rad),
     speed ``w`` (rad/s) → (angle, speed) at its end.  Dead band ``db`` (rad), P gain
     ``kp`` (1/rad), τ0 and Coulomb friction τc (N·m), the speed's decay over the tick and
-    1/(τ0/ω0 + b) (rad/(N·m·s)), half the tick (s)."""
+    1/(τ0/ω0 + b) (rad/(N·m·s)), half the tick (s), the external ``load`` on the output
+    (N·m, positive towards positive angle: ServoMotor.step's ``load_torque_nm``)."""
     e = c - th
     duty = kp * e if (e > db or e < -db) else 0.0
     if duty > 1.0:
         duty = 1.0
     elif duty < -1.0:
         duty = -1.0
-    # J·dω/dt = τ0·duty − τc·sgn ω − (τ0/ω0 + b)·ω: exact over the tick for the duty held
-    # (the speed's time constant, 13 ms, is not many ticks); the angle by the trapezoid.
-    drive = tau0 * duty
+    # J·dω/dt = τ0·duty + τ_load − τc·sgn ω − (τ0/ω0 + b)·ω: exact over the tick for the
+    # duty held (the speed's time constant, 13 ms, is not many ticks); the angle by the
+    # trapezoid.  A load of 0.0 leaves every float as without the term (x + 0.0 == x, and
+    # the sign of a zero drive does not matter below).
+    drive = tau0 * duty + load
     w_new = w
     if w > 0.0 or (w == 0.0 and drive > tc):
         w_end = (drive - tc) * inv_damp
@@ -77,8 +81,11 @@ class ServoLatchModel:
     latch inside the tick drives towards the tick's mean command.  The model's tilt is the commanded
     tilt plus J⁻¹·(θ_model − θ_commanded), J the leg Jacobian at home (fixed: the error is
     second order in the tracking error and the tilt), shown ``output_delay_ticks`` late
-    (the attitude estimate's own delay).  Parameters in SI; ``frame`` the
-    :class:`FramePhaseEstimate` that says when the latch is.
+    (the attitude estimate's own delay).  ``load_nm``: a steady external torque on each
+    servo's output (N·m, three, positive towards positive motor angle as
+    ServoMotor.step's ``load_torque_nm``: a weight that pulls a crank down is negative);
+    under it the servo rests off its target, where its P drive holds the load.  Parameters
+    in SI; ``frame`` the :class:`FramePhaseEstimate` that says when the latch is.
     """
 
     __slots__ = (
@@ -90,6 +97,7 @@ class ServoLatchModel:
         "inv_inertia",
         "viscous",
         "coulomb",
+        "load_nm",
         "output_delay_ticks",
         "roll",
         "pitch",
@@ -137,8 +145,19 @@ class ServoLatchModel:
         guard_rate_rad_s: float = 0.0,
         guard_tau_s: float = 0.02,
         guard_hold_s: float = 1.0,
+        load_nm: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> None:
         self.frame = frame
+        l0, l1, l2 = load_nm
+        for v in (l0, l1, l2):
+            if not (v - v == 0.0 and abs(v) < stall_torque_nm):
+                raise ConfigError(
+                    "controller.servo_model_load_nm",
+                    [l0, l1, l2],
+                    "finite loads below the stall torque in size (N·m; a larger one "
+                    "back-drives the servo)",
+                )
+        self.load_nm = (float(l0), float(l1), float(l2))
         # The runaway guard (see follow): off with a rate of 0.
         self.guard_rate_rad_s = guard_rate_rad_s
         self.guard_tau_s = guard_tau_s
@@ -277,6 +296,7 @@ class ServoLatchModel:
         tc = self.coulomb
         decay = self._decay
         inv_damp = self._inv_damp
+        l0, l1, l2 = self.load_nm
         c0, c1, c2 = latched
         if f > 0.0:
             n0, n1, n2 = commands
@@ -287,9 +307,9 @@ class ServoLatchModel:
             c1 += f * (n1 - c1)
             c2 += f * (n2 - c2)
         h = 0.5 * dt_s
-        a0, w0 = _servo_tick(c0, angles[0], speeds[0], db, kp, tau0, tc, decay, inv_damp, h)
-        a1, w1 = _servo_tick(c1, angles[1], speeds[1], db, kp, tau0, tc, decay, inv_damp, h)
-        a2, w2 = _servo_tick(c2, angles[2], speeds[2], db, kp, tau0, tc, decay, inv_damp, h)
+        a0, w0 = _servo_tick(c0, angles[0], speeds[0], db, kp, tau0, tc, decay, inv_damp, h, l0)
+        a1, w1 = _servo_tick(c1, angles[1], speeds[1], db, kp, tau0, tc, decay, inv_damp, h, l1)
+        a2, w2 = _servo_tick(c2, angles[2], speeds[2], db, kp, tau0, tc, decay, inv_damp, h, l2)
         angles[0] = a0
         angles[1] = a1
         angles[2] = a2
