@@ -30,8 +30,15 @@ def snippet(report: dict[str, Any]) -> str:
         f"servo_model_viscous_nms_rad = {fx['viscous_nms_rad']:.6g}"
         "  # kept: the model has no term in it",
         f"servo_model_coulomb_nm = {s['coulomb_nm']['value']:.6g}",
-        "",
     ]
+    loads = report.get("load_nm")
+    if loads is not None and any(v is not None for v in loads):
+        # fitted with --payload: N·m per leg, positive towards positive motor angle
+        cells = ", ".join("0.0" if v is None else f"{v:.6g}" for v in loads)
+        missing = [str(i) for i, v in enumerate(loads) if v is None]
+        note = f"  # crank {', '.join(missing)} not identified: 0" if missing else ""
+        lines.append(f"servo_model_load_nm = [{cells}]{note}")
+    lines.append("")
     return "\n".join(lines)
 
 

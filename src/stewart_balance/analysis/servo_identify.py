@@ -16,15 +16,18 @@ angle, then a least-squares fit of the latch model's own servo step.
    ``scipy.optimize.least_squares`` (trust region, bounds) of the simulated against the
    measured trajectory over the parameters dead band, proportional band, no-load speed,
    inertia, Coulomb friction, the crank's start angle within its dead band and the latch
-   phase (and with ``payload`` a steady load, as the command offset it causes in the P
-   band).  Uncertainties are s·√diag((JᵀJ)⁻¹) of the fit's Jacobian; the residuals of a
-   model error are correlated, so they are lower bounds.
+   phase (and with ``payload`` a steady load torque on the crank, N·m with the sign of
+   ServoMotor.step's ``load_torque_nm``, which ``_servo_tick`` takes as it is).
+   Uncertainties are s·√diag((JᵀJ)⁻¹) of the fit's Jacobian; the residuals of a model
+   error are correlated, so they are lower bounds.
 
 What the IMU cannot tell apart (docs/identification.md): without a load only the ratios
 J/τ_stall and τ_c/τ_stall enter the motion (J·ω' = (τ_s + τ_c)·duty − (τ_s/ω_max)·ω −
 τ_c·sgn ω), so the stall torque stays the datasheet's and J, τ_c are relative to it; the
 latch model's step has no term in the viscous friction b at all (its motor line's slope
-takes b back: τ0/ω0 + b = τ_s/ω_max), so b is kept as configured.
+takes b back: τ0/ω0 + b = τ_s/ω_max), so b is kept as configured.  A load adds τ_load/τ_s:
+it is identified in N·m relative to the configured stall torque as well (a stall torque
+10 % high gives a load 10 % high; the latch model only needs the ratio).
 
 numpy and scipy here only; the per-tick servo step is the core's.
 """
@@ -59,7 +62,13 @@ PARAM_NAMES = (
     "start_offset_deg",
     "latch_phase_ms",
 )
-LOAD_NAME = "load_offset_deg"
+LOAD_NAME = "load_nm"
+# With a load the crank rests off its command by up to (load / stall torque) of the
+# proportional band, beyond the dead band: the start angle's bound widens to this (degrees).
+START_BOUND_DEG = 3.0
+START_BOUND_LOAD_DEG = 15.0
+# The load's bound: this share of the stall torque (a larger one back-drives the servo).
+LOAD_BOUND_SHARE = 0.9
 # A parameter is "poorly determined" beyond this relative standard deviation, or this
 # correlation with another one.
 POOR_REL_STD = 0.1
@@ -301,9 +310,9 @@ def simulate(
     tc = x[4]
     start = math.radians(x[5])
     phase = x[6] * 1e-3
-    load = math.radians(x[7]) if with_load else 0.0
+    load = x[7] if with_load else 0.0
     ts = cd.t if t is None else t
-    target = latched_targets(cd, ts, phase, period_s) - load
+    target = latched_targets(cd, ts, phase, period_s)
     ts_ = guess.stall_torque_nm
     tau0 = ts_ + tc
     damp = ts_ / w_max  # τ0/ω0 + b (b cancels: module doc)
@@ -323,7 +332,7 @@ def simulate(
         if dt != dt_prev:
             decay = math.exp(-dt * damp / J)
             dt_prev = dt
-        th, w = _servo_tick(tgt[k], th, w, db, kp, tau0, tc, decay, inv_damp, 0.5 * dt)
+        th, w = _servo_tick(tgt[k], th, w, db, kp, tau0, tc, decay, inv_damp, 0.5 * dt, load)
         out[k] = th
     return out - start
 
@@ -341,12 +350,39 @@ def _x0(guess: ServoGuess, phase_ms: float, with_load: bool) -> list[float]:
     return [*x, 0.0] if with_load else x
 
 
-def _bounds(phase_ms: float, with_load: bool) -> tuple[list[float], list[float]]:
-    lo = [0.0, 1.0, 0.03, 1e-5, 0.0, -3.0, phase_ms - 3.0]
-    hi = [5.0, 60.0, 2.0, 5e-2, 0.5, 3.0, phase_ms + 3.0]
+def load_guess(cd: CrankData, guess: ServoGuess) -> float:
+    """A first load (N·m) from the largest move's speeds: at full drive the crank turns at
+    (±(τ0 − τc) + τ_load)/(τ_s/ω_max), so the mean of the peak speeds up and back down
+    is τ_load·ω_max/τ_s (a start for the fit: the peaks fall short of the top speed alike,
+    which leaves the ratio about right)."""
+    if not cd.moves:
+        return 0.0
+    big = max(m.size_rad for m in cd.moves)
+    rate = np.gradient(cd.angle, cd.t)
+    peaks = []
+    for m, tw in zip(cd.moves, cd.move_t, strict=True):
+        if m.size_rad < big:
+            continue
+        sel = (cd.t >= tw) & (cd.t < tw + 0.2)
+        if np.any(sel):
+            w = rate[sel]
+            peaks.append(float(w.max() if m.offset_rad > 0.0 else w.min()))
+    if not peaks:
+        return 0.0
+    load = 0.5 * (max(peaks) + min(peaks)) * guess.stall_torque_nm / guess.speed_rad_s
+    lim = 0.5 * LOAD_BOUND_SHARE * guess.stall_torque_nm
+    return min(max(load, -lim), lim)
+
+
+def _bounds(
+    phase_ms: float, with_load: bool, stall_torque_nm: float
+) -> tuple[list[float], list[float]]:
+    a = START_BOUND_LOAD_DEG if with_load else START_BOUND_DEG
+    lo = [0.0, 1.0, 0.03, 1e-5, 0.0, -a, phase_ms - 3.0]
+    hi = [5.0, 60.0, 2.0, 5e-2, 0.5, a, phase_ms + 3.0]
     if with_load:
-        lo.append(-10.0)
-        hi.append(10.0)
+        lo.append(-LOAD_BOUND_SHARE * stall_torque_nm)
+        hi.append(LOAD_BOUND_SHARE * stall_torque_nm)
     return lo, hi
 
 
@@ -398,6 +434,7 @@ def _run_ticks(target: Any, tt: Any, x: Sequence[float], guess: ServoGuess) -> A
     tc = x[4]
     tau0 = guess.stall_torque_nm + tc
     damp = guess.stall_torque_nm / w_max
+    load = x[7] if len(x) > len(PARAM_NAMES) else 0.0
     th = 0.0
     w = 0.0
     out = np.empty(len(tt))
@@ -407,7 +444,7 @@ def _run_ticks(target: Any, tt: Any, x: Sequence[float], guess: ServoGuess) -> A
     for k in range(1, len(tt)):
         dt = dts[k]
         th, w = _servo_tick(
-            tgt[k], th, w, db, kp, tau0, tc, math.exp(-dt * damp / J), 1.0 / damp, 0.5 * dt
+            tgt[k], th, w, db, kp, tau0, tc, math.exp(-dt * damp / J), 1.0 / damp, 0.5 * dt, load
         )
         out[k] = th
     return out
@@ -462,6 +499,13 @@ def fit_crank(
     from scipy.optimize import least_squares
 
     x = _x0(guess, 0.0, with_load)
+    if with_load:
+        # start where the load says: the crank rests where the P drive holds it,
+        # θ = c + τ_load·(proportional band)/τ0 (the move's rests say nothing of it)
+        x[7] = load_guess(cd, guess)
+        x[5] = math.degrees(x[7] * guess.proportional_band_rad) / (
+            guess.stall_torque_nm + guess.coulomb_nm
+        )
     line: tuple[float, float, float] | None = None
     res: Any = None
     for _ in range(2):
@@ -479,7 +523,7 @@ def fit_crank(
         # φ near the crank's first sample: its phase within one frame, in ms
         phase_ms = (phi % T) * 1e3  # the same grid of boundaries, φ within one frame
         x[6] = phase_ms
-        lo, hi = _bounds(phase_ms, with_load)
+        lo, hi = _bounds(phase_ms, with_load, guess.stall_torque_nm)
         x = [min(max(v, lo_ + 1e-9), hi_ - 1e-9) for v, lo_, hi_ in zip(x, lo, hi, strict=True)]
         scale = np.array(x[:5] + [1.0, 1.0] + ([1.0] if with_load else []))
         scale = np.where(np.abs(scale) > 0, np.abs(scale), 1.0)
@@ -514,7 +558,6 @@ def fit_crank(
     d = np.where((std > 0) & np.isfinite(std), std, 1.0)
     corr = cov / np.outer(d, d)
     poor = []
-    lo, hi = _bounds(x[6], with_load)
     for i, name in enumerate(names):
         if name in ("start_offset_deg", "latch_phase_ms"):
             continue
@@ -595,9 +638,16 @@ def identify(
             )
         datas.append(cd)
         fits.append(f)
+    # the steady load per crank (legs 0, 1, 2; N·m, positive towards positive motor angle):
+    # fitted with ``with_load``, None for a crank not fitted or not moved
+    loads: list[float | None] = [None, None, None]
+    if with_load:
+        for f in fits:
+            loads[f["crank"]] = f["parameters"][LOAD_NAME]
     report = {
         "cranks": fits,
         "servo": combine(fits),
+        "load_nm": loads,
         "fixed": {
             "stall_torque_kgf_cm": guess.stall_torque_nm / KGF_CM_TO_NM,
             "viscous_nms_rad": guess.viscous_nms_rad,
@@ -605,7 +655,8 @@ def identify(
                 "without a load the motion depends on J/τ_stall and τc/τ_stall only, so the "
                 "stall torque stays the configured one (J and τc are relative to it); the "
                 "latch model's step has no term in the viscous friction (its motor line "
-                "absorbs it), so it is not identifiable and stays as configured"
+                "absorbs it), so it is not identifiable and stays as configured; a fitted "
+                "load (--payload) is relative to the stall torque too (τ_load/τ_stall)"
             ),
         },
         "frame_period_ms_driver": rec.frame_period_s * 1e3,
