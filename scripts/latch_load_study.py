@@ -10,9 +10,10 @@ Run: PYTHONPATH=src .venv/bin/python scripts/latch_load_study.py [what ...]
   (motor angles and base tilt of the log), against the motor torque MuJoCo reports;
 - ``identify``: ``identify --dry-run --payload`` on the emulated rig with the MuJoCo plant
   carrying the payload from the start, against the static load at home;
-- ``loop``: the `payload` scenario (seeds 1, 2, 10 s, platform tilt RMS after 2 s) on the
-  kinematic and the MuJoCo plant: the default controller, the latch model with no load, with
-  the static load, with ``--identified`` (JSON list of three N·m, from ``identify``).
+- ``loop``: the `payload` scenario (``--seeds``, default 1, 2; 10 s; platform tilt RMS after
+  2 s) on the kinematic and the MuJoCo plant (``--plants``): the default controller, the latch
+  model with no load, with the static load, with ``--identified`` (JSON list of three N·m,
+  from ``identify``); ``--mass-at S`` places the mass at S s instead of the scenario's 2 s.
 """
 
 import argparse
@@ -165,11 +166,19 @@ def identify_payload(seed: int) -> None:
         )
 
 
-def loop(identified: list[float] | None) -> None:
+def loop(
+    identified: list[float] | None,
+    seeds: tuple[int, ...] = SEEDS,
+    plants: tuple[str, ...] = ("kinematic", "mujoco"),
+    mass_at_s: float | None = None,
+) -> None:
+    import statistics
+
+    scen: dict[str, Any] = {} if mass_at_s is None else {"payload_time_s": mass_at_s}
     variants: list[tuple[str, dict[str, Any]]] = [("default", {})]
     latch: dict[str, Any] = {"servo_latch_model": True}
     variants.append(("latch model, no load", latch))
-    for plant in ("kinematic", "mujoco"):
+    for plant in plants:
         cfg0 = config_from_mapping({"plant": {"model": plant}})
         # the kinematic plant applies no load at all: its "plant's load" is zero
         true = home_load(cfg0) if plant == "mujoco" else [0.0, 0.0, 0.0]
@@ -185,13 +194,16 @@ def loop(identified: list[float] | None) -> None:
                 )
             )
         for name, ctl in rows:
-            cfg = config_from_mapping({"plant": {"model": plant}, "controller": ctl})
+            cfg = config_from_mapping(
+                {"plant": {"model": plant}, "controller": ctl, "scenario": scen}
+            )
             vals = [
                 simulate(cfg, "payload", DURATION_S, s).metrics(2.0)["platform_tilt_rms_deg"]
-                for s in SEEDS
+                for s in seeds
             ]
             cells = ", ".join(f"{v:.3f}°" for v in vals)
-            print(f"| {plant} | {name} | {cells} |", flush=True)
+            mean = statistics.fmean(vals)
+            print(f"| {plant} | {name} | {mean:.3f}° ({cells}) |", flush=True)
 
 
 def _fmt(v: list[float] | list[float | None]) -> str:
@@ -202,6 +214,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=1, help="identify: the emulated rig's seed")
     ap.add_argument("--identified", default=None, help="loop: identified loads, JSON list")
+    ap.add_argument("--seeds", default="1,2", help="loop: the seeds")
+    ap.add_argument("--plants", default="kinematic,mujoco", help="loop: the plants")
+    ap.add_argument("--mass-at", type=float, default=None, help="loop: time the mass is placed")
     ap.add_argument("what", nargs="*", default=["pose"])
     args = ap.parse_args()
     if "pose" in args.what:
@@ -214,7 +229,8 @@ def main() -> None:
             isinstance(ident, list) and len(ident) == 3 and all(math.isfinite(x) for x in ident)
         ):
             raise SystemExit("error: --identified must be a JSON list of three numbers (N·m)")
-        loop(ident)
+        seeds = tuple(int(x) for x in args.seeds.split(","))
+        loop(ident, seeds, tuple(args.plants.split(",")), args.mass_at)
 
 
 if __name__ == "__main__":
