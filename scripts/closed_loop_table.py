@@ -15,6 +15,11 @@ from stewart_balance.sim.simulator import simulate
 SCENARIOS = (("vehicle", 20.0), ("sine", 10.0), ("step", 5.0), ("level-hold", 10.0))
 MODES = (
     ("gravity filter (default)", {}, False),
+    (
+        "delay + lag servo model (no latch model)",
+        {"controller": {"servo_latch_model": False}},
+        False,
+    ),
     ("paper's Kalman (TKJ defaults)", {"controller": {"estimator": "kalman"}}, False),
     (
         "paper's set-point, no prediction",
@@ -53,6 +58,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for motor in ("servo", "dc"):
         for name, over, oracle in MODES:
+            if motor == "dc" and "servo_latch_model" in over.get("controller", {}):
+                continue  # a servo setting: the DC row would repeat the default
             data = {"motor": {"model": motor}, **over}
             cfg = config_from_mapping(data)
             cells = [cell(cfg, s, d, oracle) for s, d in SCENARIOS]

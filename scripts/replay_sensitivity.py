@@ -1,6 +1,6 @@
 """How far the control step carries a tiny change of its input when no plant answers.
 
-Run: .venv/bin/python scripts/replay_sensitivity.py [--variants servo,servo_latch]
+Run: .venv/bin/python scripts/replay_sensitivity.py [--variants servo_delay_lag,servo_latch]
 
 Each variant's recorded `vehicle` run (analysis/bench.py ``record_closed_loop``, 2000 ticks,
 no rest calibration, as tests/test_micropython.py) is replayed through its control step from
@@ -33,7 +33,7 @@ def _replay(step: Any, inputs: list[tuple[Any, ...]], at: int) -> list[tuple[flo
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--variants", default="servo,servo_latch")
+    p.add_argument("--variants", default="servo_delay_lag,servo_latch")
     args = p.parse_args()
     cfg = Config()
     cfg = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, calibrate_s=0.0))

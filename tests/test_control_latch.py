@@ -150,9 +150,11 @@ def test_the_model_tilt_is_the_command_plus_the_jacobian_of_the_motor_error() ->
     assert abs(model.roll - 0.01) < 1e-15 and abs(model.pitch + 0.02) < 1e-15  # rad
 
 
-def test_the_latch_model_is_built_only_when_asked_never_for_dc_or_two_imus() -> None:
-    assert control_step_from_config(config_from_mapping({})).latch_model is None
-    on = config_from_mapping({"controller": {"servo_latch_model": True}})
+def test_the_latch_model_is_built_by_default_unless_off_never_for_dc_or_two_imus() -> None:
+    off = config_from_mapping({"controller": {"servo_latch_model": False}})
+    assert control_step_from_config(off).latch_model is None
+    on = config_from_mapping({})
+    assert on.controller.servo_latch_model
     step = control_step_from_config(on)
     c = on.controller
     lm = step.latch_model

@@ -14,9 +14,10 @@ so they turn into failures the day they pass and the expectation has to follow.
 
 By default the coast extrapolates from its own 5 ms base tracker on a moving base
 (`[runtime] coast_own_tracker`, docs/faults.md D5 changes 8 and 9): none of the ten misses the
-band.  The same ten draws are judged with it off too (the step's 14.7 ms tracker, the default
-before): seed 2 at 3.0 and 3.5 s and seed 3 at 3.5 s miss it (3.44°, 3.85°, 3.87°; with it
-on 2.06°, 1.40°, 2.96°, the last with 0.04° to spare).
+band (mean peak 1.68° with the latch-aware servo model, the default controller; 1.85° with
+the delay + lag model).  The same ten draws are judged with it off too (the step's tracker,
+the default before): seed 2 at 3.0 and 3.5 s miss it (3.40°, 3.67°; with it on 2.52°,
+2.45°); with the delay + lag model seed 3 at 3.5 s did as well.
 """
 
 import dataclasses
@@ -50,7 +51,7 @@ _GAP = (
 )
 KNOWN_MISSES: dict[tuple[int, float], str] = {}
 # With the coast's own tracker off (docs/faults.md D5 change 8).
-KNOWN_MISSES_OFF: dict[tuple[int, float], str] = {(2, 3.0): _GAP, (2, 3.5): _GAP, (3, 3.5): _GAP}
+KNOWN_MISSES_OFF: dict[tuple[int, float], str] = {(2, 3.0): _GAP, (2, 3.5): _GAP}
 
 
 class Judged:

@@ -58,7 +58,7 @@ CORE_MODULES = (
 KNOWN_GAPS: dict[str, str] = {}
 # (simulator variant, estimator override, ...) replayed on both interpreters
 VARIANTS = (
-    ("servo", None),  # servos, the project's gravity filter, exact levelling
+    ("servo", None),  # servos (the latch-aware model), the gravity filter, exact levelling
     ("servo", "complementary"),
     ("dc_kalman", None),  # DC motors, PIDs, encoders, TKJ Kalman
     ("paper_kalman_dc", None),  # the paper's loop: eqs. (1)-(2) levelling
@@ -353,7 +353,10 @@ TOL = 1e-9
 def test_micropython_control_step_equals_cpython(
     node: str, tmp_path: Path, replay_modules: list[str], variant: str, estimator: str | None
 ) -> None:
-    """Servo variants: every output to 1e-9 (measured: ~6e-14 rad)."""
+    """Servo variants: every output to 1e-9 (measured: 4.2e-11 rad with the latch-aware
+    servo model, the default; ~6e-14 rad with the delay + lag model alone).  The recorded
+    run has no rest calibration and runs away with the latch model; its runaway guard
+    then hands the step to the delay + lag model, so the replay stays comparable."""
     worst = compare(node, tmp_path, replay_modules, variant, estimator)
     assert max(worst.values()) < TOL, worst
 
@@ -388,13 +391,13 @@ def test_micropython_latch_model_equals_cpython(
     """The latch-aware servo model (control/frame_phase.py, control/servo_latch.py) on both
     interpreters, driven by the commands and gyro of a recorded `vehicle` run with it on:
     the model's tilt, the latch time and the contrast to 1e-9, locked and trusted on every
-    tick.  Alone, not inside the step: the step with this model is not stable without its
-    plant (a replay has none: a 1e-12 rad/s change of one gyro sample moves its commands by
-    up to 2 rad hundreds of ticks later, on CPython alone; docs/control.md), so an ulp of
-    libm difference would be compared after that amplification, not the arithmetic.
-    The recorded run has no rest calibration and does not level (up to 20° of tilt, the
-    commands at the travel limit); the runaway guard would take the model's trust away for
-    most of it, so it is off here: the model's arithmetic is what is compared."""
+    tick.  Alone, with its runaway guard off: without the guard the step with this model is
+    not stable without its plant (a replay has none: a 1e-12 rad/s change of one gyro sample
+    moves its commands by up to 2 rad hundreds of ticks later, on CPython alone;
+    docs/control.md), and the recorded run has no rest calibration and does not level (up
+    to 20° of tilt, the commands at the travel limit), so the guard would take the model's
+    trust away for most of it: the model's arithmetic is what is compared here, the whole
+    step with the guard in test_micropython_control_step_equals_cpython."""
     cfg = Config()
     cfg = dataclasses.replace(
         cfg,

@@ -61,26 +61,30 @@ Sample = tuple[float, float, float, float, float, float]
 GRAVITY_M_S2 = 9.80665
 
 
-VARIANTS = ("servo", "servo_latch", "dc", "dc_kalman", "paper_kalman_dc")
+VARIANTS = ("servo", "servo_delay_lag", "dc", "dc_kalman", "paper_kalman_dc")
 # Timed with ControlStep.step_two_imus (both IMUs, docs/base_imu.md), not ControlStep.step.
 TWO_IMU_VARIANTS = ("servo_base_imu",)
+# Not timed by the bench (by default it is ``servo``): the latch-aware servo model forced on.
+OTHER_VARIANTS = ("servo_latch",)
 
 
 def variant_config(cfg: Config, variant: str) -> tuple[Config, str | None]:
     """(config, estimator override) of a control-step variant: ``servo`` and ``dc`` (the
-    configured estimator), ``servo_latch`` (servos with the latch-aware servo model),
+    configured estimator and servo model: by default the latch-aware one),
+    ``servo_delay_lag`` (servos with the delay + lag model alone: ``servo_latch_model``
+    off), ``servo_latch`` (with the latch-aware model, whatever the configuration),
     ``dc_kalman`` (the paper's TKJ filter) and ``paper_kalman_dc``
     (the paper's whole loop: Kalman, DC motors, eqs. (1)-(2) small-angle levelling)."""
     import dataclasses
 
-    if variant not in VARIANTS + TWO_IMU_VARIANTS:
-        known = ", ".join(VARIANTS + TWO_IMU_VARIANTS)
-        raise ValueError(f"unknown variant {variant!r}; known: {known}")
-    servo = variant in ("servo", "servo_latch", "servo_base_imu")
+    known = VARIANTS + TWO_IMU_VARIANTS + OTHER_VARIANTS
+    if variant not in known:
+        raise ValueError(f"unknown variant {variant!r}; known: {', '.join(known)}")
+    servo = variant.startswith("servo")
     motor = dataclasses.replace(cfg.motor, model="servo" if servo else "dc")
     ctrl = cfg.controller
-    if variant == "servo_latch":
-        ctrl = dataclasses.replace(ctrl, servo_latch_model=True)
+    if variant in ("servo_latch", "servo_delay_lag"):
+        ctrl = dataclasses.replace(ctrl, servo_latch_model=variant == "servo_latch")
     if variant == "paper_kalman_dc":
         ctrl = dataclasses.replace(ctrl, levelling="paper")
     base_imu = dataclasses.replace(cfg.base_imu, enabled=variant in TWO_IMU_VARIANTS)

@@ -134,15 +134,16 @@ class ControllerConfig:
         high=0.1,
     )
     servo_latch_model: bool = setting(
-        False,
+        True,
         "Servos, platform IMU alone (not with the base IMU), with latency_compensation: the "
         "latch-aware servo model (per motor: commands latched at the PWM frame boundaries "
         "estimated from the gyro, then the servo's dead band, P drive, torque-speed line and "
         "inertia) with the servo_latch_* prediction settings, once the frame phase is known; "
-        "until then, and after overruns and restarts, the delay + lag model. Off: it met 5 % "
-        "on vehicle (3.4 %) but needs the servo identified (on a servo with a 12° proportional "
-        "band the datasheet's parameters give 9-14 %; `identify` measures them) and costs "
-        "6 µs a tick in CPython (docs/control.md).",
+        "until then, after overruns and restarts and while its runaway guard holds it off, the "
+        "delay + lag model. vehicle 3.4 % against 7.8 % without it; its servo_model_* are an "
+        "MG996R's datasheet: `stewart-balance identify` measures your servos' (a 12° "
+        "proportional band gives 9-14 % with the datasheet's). false: the delay + lag model "
+        "alone, 6 µs a tick less in CPython (docs/control.md).",
     )
     servo_frame_period_s: float = setting(
         0.020,
