@@ -7,8 +7,10 @@ mechanism tilt), ``scenarios`` (vehicle, sine, step, level-hold), ``lock`` (when
 is taken and its error), ``drift`` (the same with the PWM frame 47.5-52.5 Hz), ``mujoco``
 (seed 1-2, 8 s), ``perturbed`` (the perturbed servos of docs/control.md), ``sensitivity``
 (the model's settings off the plant's), ``tune`` (Nelder-Mead of the prediction around the
-model, e.g. with identified ``--model '{"servo_model_inertia_kgm2": 3e-3}'``).  The true
-phase is read from the simulated servo (a hook of this script, nothing of it in the product).
+model, e.g. with identified ``--model '{"servo_model_inertia_kgm2": 3e-3}'``),
+``budget`` (one ``tune`` of ``--evals``, the best after 40, 80, 150 of them checked on
+``--seeds``).  The true phase is read from the simulated servo (a hook of this script,
+nothing of it in the product).
 """
 
 import argparse
@@ -155,46 +157,71 @@ def lock_row(scenario: str, seed: int, duration: float, motor: dict[str, Any]) -
     )
 
 
+def _tune_cfg(over: dict[str, Any], motor: dict[str, Any]) -> Any:
+    return _cfg({**LATCH, **over}, motor)
+
+
+def _print_eval(n: int, e: Any) -> None:
+    if not e.feasible:
+        return
+    s = e.settings
+    print(
+        f"T {s['servo_latch_latency_s']:.4f} s, K {s['servo_latch_accel_s2'] * 1e3:.3f}e-3 s², "
+        f"tracker {s['servo_latch_tracker_tau_s'] * 1e3:.2f} ms, "
+        f"kp {s['servo_latch_level_kp']:.3f}: {e.vehicle_percent:.2f} %, step {e.step_s:.2f} s",
+        flush=True,
+    )
+
+
 def tune(over: dict[str, Any], motor: dict[str, Any], evals: int) -> None:
     """Nelder-Mead over the latch model's prediction (T, K, tracker, P term) on seeds 11-14
     (10 s vehicle) plus twice the mean step settling time of seeds 11, 12 (s), from the
-    current settings; ``over``: the model's settings (identified), ``motor``: the plant."""
-    from scipy.optimize import minimize
+    current settings (analysis/latch_tuning.py); ``over``: the model's settings
+    (identified), ``motor``: the plant."""
+    from stewart_balance.analysis.latch_tuning import tune_latch
 
-    base = {**LATCH, **over}
-    c = _cfg(base).controller
-    x0 = [
-        c.servo_latch_latency_s,
-        c.servo_latch_accel_s2 * 1e3,
-        c.servo_latch_tracker_tau_s * 1e3,
-        c.servo_latch_level_kp,
+    r = tune_latch(_tune_cfg(over, motor), evals, progress=_print_eval)
+    s = r.best.settings
+    x = [
+        s["servo_latch_latency_s"],
+        s["servo_latch_accel_s2"] * 1e3,
+        s["servo_latch_tracker_tau_s"] * 1e3,
+        s["servo_latch_level_kp"],
     ]
+    print("best:", x, r.best.objective)
 
-    def objective(x: Any) -> float:
-        t, k, tau, kp = (float(v) for v in x)
-        if t < 0.0 or k < 0.0 or tau <= 2.0 or kp < 0.0:
-            return 1e3
-        ctl = {
-            **base,
-            "servo_latch_latency_s": t,
-            "servo_latch_accel_s2": k * 1e-3,
-            "servo_latch_tracker_tau_s": tau * 1e-3,
-            "servo_latch_level_kp": kp,
-        }
-        v = statistics.fmean(run(ctl, "vehicle", 10.0, [11, 12, 13, 14], motor=motor))
-        st = statistics.fmean(min(x, 5.0) for x in run(ctl, "step", 5.0, [11, 12], motor=motor))
+
+def budget(
+    over: dict[str, Any], motor: dict[str, Any], evals: int, seeds: list[int], dur: float
+) -> None:
+    """One tuning run of ``evals`` evaluations; for each smaller budget its best so far
+    (Nelder-Mead is deterministic, so a run of n evaluations is this run's first n), with
+    the held-out check: ``vehicle`` on ``seeds``, ``dur`` s, with those settings."""
+    import time
+
+    from stewart_balance.analysis.latch_tuning import tune_latch
+
+    cfg = _tune_cfg(over, motor)
+    t0 = time.perf_counter()
+    r = tune_latch(cfg, evals)
+    wall = time.perf_counter() - t0
+    print(f"{evals} evaluations in {wall:.0f} s ({wall / evals:.2f} s each)")
+    print("| budget | T | K | tracker | kp | objective | vehicle (11-14, 10 s) | step | held out |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for n in sorted({0, 40, 80, 150, evals}):
+        if n > evals:
+            continue
+        e = r.history[0] if n == 0 else min(r.history[:n], key=lambda h: h.objective)
+        s = e.settings
+        ctl = {**LATCH, **over, **s}
+        held = fmt(run(ctl, "vehicle", dur, seeds, motor=motor))
         print(
-            f"T {t:.4f} s, K {k:.3f} ms², tracker {tau:.2f} ms, kp {kp:.3f}: "
-            f"{v:.2f} %, step {st:.2f} s",
+            f"| {n or 'start'} | {s['servo_latch_latency_s'] * 1e3:.1f} ms "
+            f"| {s['servo_latch_accel_s2'] * 1e3:.3f}e-3 s² "
+            f"| {s['servo_latch_tracker_tau_s'] * 1e3:.2f} ms | {s['servo_latch_level_kp']:.3f} "
+            f"| {e.objective:.2f} | {e.vehicle_percent:.2f} % | {e.step_s:.2f} s | {held} |",
             flush=True,
         )
-        return v + 2.0 * st
-
-    simplex = [x0] + [[x0[j] * (1.2 if j == i else 1.0) for j in range(4)] for i in range(4)]
-    r = minimize(
-        objective, x0, method="Nelder-Mead", options={"maxfev": evals, "initial_simplex": simplex}
-    )
-    print("best:", [float(v) for v in r.x], float(r.fun))
 
 
 def main() -> None:
@@ -210,6 +237,8 @@ def main() -> None:
     dur = args.duration
     if "tune" in args.what:
         tune(json.loads(args.model), json.loads(args.motor), args.evals)
+    if "budget" in args.what:
+        budget(json.loads(args.model), json.loads(args.motor), args.evals, seeds, dur)
     if "model" in args.what:
         for name, ctl, tp in (
             ("delay + lag (default)", {}, False),
