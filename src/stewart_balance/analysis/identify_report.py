@@ -35,6 +35,41 @@ def snippet(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def tuned_snippet(report: dict[str, Any]) -> str:
+    """:func:`snippet` followed, in the same ``[controller]`` table, by the latch model
+    switched on and the prediction retuned for the identified servo (``report["tuning"]``
+    from ``identify --tune``): one table, so it pastes and loads in one piece, and the
+    two parts, which belong together, cannot be taken apart by accident."""
+    from stewart_balance.analysis.latch_tuning import SETTINGS
+
+    tuning = report["tuning"]
+    start = tuning["identified"]
+    tuned = tuning["tuned"]
+    lines = [
+        "# Retuned in simulation with the identified servo as the plant",
+        f"# (`identify --tune`, {tuning['evaluations']} evaluations; docs/identification.md"
+        ' "Retuning"):',
+        f"# vehicle {start['vehicle_percent']:.2f} % -> {tuned['vehicle_percent']:.2f} %, "
+        f"step settling {start['step_settling_s']:.2f} s -> {tuned['step_settling_s']:.2f} s "
+        "(the prediction as configured -> retuned).",
+        "servo_latch_model = true",
+        *(f"{name} = {tuned['settings'][name]:.6g}" for name in SETTINGS),
+        "",
+    ]
+    return snippet(report) + "\n".join(lines)
+
+
+def write_tuning(out: Path, report: dict[str, Any]) -> dict[str, str]:
+    """identification.json and servo_model.toml in folder ``out`` again, with the tuning
+    (``report["tuning"]``): written after the tuning, so an interrupted one leaves the
+    identification's own outputs; returns their paths by kind."""
+    paths = {"report": out / "identification.json", "snippet": out / "servo_model.toml"}
+    text = json.dumps(json_safe(report), indent=2, allow_nan=False)
+    paths["report"].write_text(text + "\n", "utf-8")
+    paths["snippet"].write_text(tuned_snippet(report), "utf-8")
+    return {k: str(v) for k, v in paths.items()}
+
+
 RECORDING_COLUMNS = (
     "time_s",
     "acc_x_m_s2",

@@ -19,7 +19,9 @@ def register(sub: Any) -> None:
             "the MPU-6050's FIFO is read at 1 kHz; integrate the gyro to each crank's angle "
             "through the mechanism's FK and fit the latch model's servo step to it. Writes "
             "recording.csv, identification.json, servo_model.toml (the [controller] "
-            "servo_model_* settings) and identification.png into --output. SIGINT/SIGTERM "
+            "servo_model_* settings; with --tune also the latch model's prediction retuned "
+            "in simulation on the identified servo) and identification.png into --output. "
+            "SIGINT/SIGTERM "
             "drive the servos home and switch the outputs off."
         ),
     )
@@ -40,6 +42,22 @@ def register(sub: Any) -> None:
         help="the IMU's DLPF_CFG during the experiment, 1..6 (default 1: 188 Hz, 1.9 ms)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip identification.png")
+    p.add_argument(
+        "--tune",
+        action="store_true",
+        help=(
+            "after the fit, retune the latch model's prediction (servo_latch_*) in simulation "
+            "with the identified servo as the plant, and add it to servo_model.toml "
+            "(minutes: docs/identification.md)"
+        ),
+    )
+    p.add_argument(
+        "--tune-evals",
+        type=int,
+        default=None,
+        metavar="N",
+        help="--tune: evaluations of the objective (default 40, about 2 s each)",
+    )
     p.set_defaults(func=run)
 
 
@@ -72,6 +90,83 @@ def _progress(enabled: bool) -> tuple[list[Any], Any]:
     return bars, show
 
 
+def _tune_progress(enabled: bool, total: int) -> tuple[list[Any], Any]:
+    """A tqdm bar on stderr over the tuning's evaluations, with the best objective so far."""
+    bars: list[Any] = []
+    if not enabled:
+        return bars, None
+    best = [math.inf]
+
+    def show(n: int, e: Any) -> None:
+        if not bars:
+            from tqdm import tqdm
+
+            bars.append(tqdm(total=total, unit="eval", leave=False, file=sys.stderr, desc="tune"))
+        bar = bars[0]
+        best[0] = min(best[0], e.objective)
+        bar.set_postfix_str(f"best {best[0]:.2f}", refresh=False)
+        bar.update(n - bar.n)
+
+    return bars, show
+
+
+def _tune(args: argparse.Namespace, cfg: Any, report: dict[str, Any], out: Path) -> Any:
+    """Retune on the identified servo; report["tuning"] and the outputs rewritten."""
+    import tomllib
+
+    from stewart_balance.analysis.identify_report import snippet, write_tuning
+    from stewart_balance.analysis import latch_tuning
+
+    evals = _tune_evals(args)
+    # exactly what servo_model.toml holds, so the tuned model is the pasted one
+    identified = tomllib.loads(snippet(report))["controller"]
+    bars, show = _tune_progress(sys.stderr.isatty() or not args.json, evals + 1)
+    try:
+        result = latch_tuning.retune_identified(
+            cfg, identified, evals, latch_tuning.DEFAULT_RUNS, progress=show
+        )
+    finally:
+        for bar in bars:
+            bar.close()
+    report["tuning"] = result.to_json()
+    return write_tuning(out, report)
+
+
+def _tune_evals(args: argparse.Namespace) -> int:
+    from stewart_balance.analysis.latch_tuning import DEFAULT_EVALS, check_evals
+    from stewart_balance.errors import ConfigError
+
+    if args.tune_evals is None:
+        return DEFAULT_EVALS
+    if not args.tune:
+        raise ConfigError("--tune-evals", args.tune_evals, "needs --tune")
+    check_evals(args.tune_evals, "--tune-evals")
+    n: int = args.tune_evals
+    return n
+
+
+def _print_tuning(t: dict[str, Any]) -> None:
+    print(
+        f"retuned in simulation on the identified servo ({t['evaluations']} evaluations, "
+        f"{t['seconds']:.0f} s): vehicle seeds 11-14 10 s, step seeds 11-12"
+    )
+    for key, label in (
+        ("configured", "configured model and prediction"),
+        ("identified", "identified model, configured prediction"),
+        ("tuned", "identified model, retuned prediction"),
+    ):
+        e = t[key]
+        if e["feasible"]:
+            print(
+                f"  {label:<42} vehicle {e['vehicle_percent']:6.2f} %, "
+                f"step settling {e['step_settling_s']:.2f} s"
+            )
+        else:
+            print(f"  {label:<42} fails in simulation")
+    s = t["tuned"]["settings"]
+    print("  " + ", ".join(f"{k} = {v:.4g}" for k, v in s.items()))
+
+
 def run(args: argparse.Namespace) -> int:
     from stewart_balance.analysis.identify_report import json_safe, write_outputs
     from stewart_balance.analysis.servo_identify import ServoGuess, identify
@@ -82,6 +177,7 @@ def run(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         raise ConfigError("--seed", args.seed, "must be >= 0")
     dlpf = DLPF_CFG if args.dlpf_cfg is None else args.dlpf_cfg
+    _tune_evals(args)  # a bad budget is refused before anything moves
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise ConfigError("--output", str(out), "must be a folder (a file of that name exists)")
@@ -102,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
         from stewart_balance.analysis.identify_plots import plot_identification
 
         paths["plot"] = str(plot_identification(datas, out / "identification.png"))
+    if args.tune:
+        paths.update(_tune(args, cfg, report, out))
     report["files"] = paths
     if args.json:
         print_json(json_safe(report))
@@ -129,5 +227,7 @@ def run(args: argparse.Namespace) -> int:
             f"  crank {f['crank']}: residual {f['residual_rms_deg']:.3f}° RMS, gyro vs "
             f"accelerometer at rest {acc_s} RMS, poorly determined: {poor}"
         )
+    if args.tune:
+        _print_tuning(report["tuning"])
     print(f"settings to paste: {paths['snippet']}")
     return 0
