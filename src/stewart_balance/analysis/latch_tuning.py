@@ -341,8 +341,8 @@ def retune_identified(
     if not tuning.best.feasible:
         raise TuningError(
             "no prediction settings tried ran on the identified servo in simulation "
-            f"({tuning.evaluations} evaluations from the configured ones); servo_model.toml keeps "
-            "the identified settings only"
+            f"({tuning.evaluations} evaluations from the configured ones); "
+            "servo_model.toml keeps the identified settings only"
         )
     plant = {dst: float(getattr(model_cfg.motor, dst)) for _, dst in MOTOR_FROM_MODEL}
     return Retune(configured, tuning, plant, time.perf_counter() - t0)

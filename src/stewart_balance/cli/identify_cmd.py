@@ -114,8 +114,8 @@ def _tune(args: argparse.Namespace, cfg: Any, report: dict[str, Any], out: Path)
     """Retune on the identified servo; report["tuning"] and the outputs rewritten."""
     import tomllib
 
-    from stewart_balance.analysis.identify_report import snippet, write_tuning
     from stewart_balance.analysis import latch_tuning
+    from stewart_balance.analysis.identify_report import snippet, write_tuning
 
     evals = _tune_evals(args)
     # exactly what servo_model.toml holds, so the tuned model is the pasted one
