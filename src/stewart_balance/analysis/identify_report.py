@@ -51,7 +51,7 @@ def tuned_snippet(report: dict[str, Any]) -> str:
         ' "Retuning"):',
         f"# vehicle {start['vehicle_percent']:.2f} % -> {tuned['vehicle_percent']:.2f} %, "
         f"step settling {start['step_settling_s']:.2f} s -> {tuned['step_settling_s']:.2f} s "
-        "(the prediction as configured -> retuned).",
+        "(configured -> retuned).",
         "servo_latch_model = true",
         *(f"{name} = {tuned['settings'][name]:.6g}" for name in SETTINGS),
         "",
