@@ -148,7 +148,7 @@ def _tune_evals(args: argparse.Namespace) -> int:
 def _print_tuning(t: dict[str, Any]) -> None:
     print(
         f"retuned in simulation on the identified servo ({t['evaluations']} evaluations, "
-        f"{t['seconds']:.0f} s): vehicle seeds 11-14 10 s, step seeds 11-12"
+        f"{t['seconds']:.0f} s); objective: {t['objective']}"
     )
     for key, label in (
         ("configured", "configured model and prediction"),
