@@ -36,7 +36,9 @@ from stewart_balance.errors import ConfigError
 SHORT = TuneRuns(vehicle_seeds=(11,), vehicle_s=4.0, step_seeds=(11,), step_s=3.0)
 
 # every [controller] servo_model_* setting but this one is a property of the servo
-NOT_A_SERVO_PROPERTY = {"servo_model_output_delay_s"}  # the attitude estimate's delay
+# The attitude estimate's delay, and the load on the servo (the plant's, from its mechanism
+# and payload: the kinematic plant applies none, [motor] has no such setting).
+NOT_A_SERVO_PROPERTY = {"servo_model_output_delay_s", "servo_model_load_nm"}
 
 # identified values, each away from its default, to see each one land where it belongs
 IDENTIFIED = {

@@ -44,7 +44,9 @@ DEFAULT_EVALS = 40  # about 1.5 min here; 80 and 150 did little better (identifi
 # [controller] servo_model_* → [motor] setting of the simulated servo.  The dead band is
 # degrees at the motor in the model, µs of pulse in the plant (converted with the plant's
 # servo_pulse_us_per_90deg).  servo_model_output_delay_s is not a servo property (it is
-# the attitude estimate's delay) and has no counterpart.
+# the attitude estimate's delay) and has no counterpart; nor has servo_model_load_nm (the
+# load comes from the plant's mechanism and payload, and the kinematic plant the search runs
+# on applies none: a tuning with a payload is a tuning without it).
 MOTOR_FROM_MODEL = (
     ("servo_model_speed_s_per_60deg", "servo_speed_s_per_60deg"),
     ("servo_model_stall_torque_kgf_cm", "servo_stall_torque_kgf_cm"),
