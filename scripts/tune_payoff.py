@@ -6,7 +6,8 @@ Run: PYTHONPATH=src .venv/bin/python scripts/tune_payoff.py [--seeds 1,2,3]
 (nominal, a 12° proportional band, a 1.5× inertia: docs/control.md "Perturbed servos") it
 runs ``stewart-balance identify --dry-run --seed 1 --tune`` on that plant (the emulated
 rig, three cranks), then ``vehicle`` on the same plant with the latch model and (a) the
-datasheet's settings, (b) the identified ``servo_model_*`` only, (c) the whole written
+datasheet's settings, (b) the plant's own values as ``servo_model_*`` (what a perfect
+identification would give), (c) the identified ``servo_model_*`` only, (d) the whole written
 ``servo_model.toml`` (identified + retuned).
 """
 
@@ -19,7 +20,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from stewart_balance.analysis.latch_tuning import SETTINGS
+from stewart_balance.analysis.latch_tuning import MOTOR_FROM_MODEL, SETTINGS
 from stewart_balance.cli.main import main as cli
 from stewart_balance.config import config_from_mapping
 from stewart_balance.sim.simulator import simulate
@@ -54,11 +55,12 @@ def main() -> None:
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     print(
-        "| servo plant | latch model, datasheet | identified only | identified + retuned "
-        "| retuned settings (T, K, tracker, kp) "
+        "| servo plant | latch model, datasheet | the plant's own values | identified only "
+        "| identified + retuned | retuned settings (T, K, tracker, kp) "
         "| tuning: objective start → best, evaluations, time |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
+    model_of = {dst: src for src, dst in MOTOR_FROM_MODEL}
     for i, (name, motor) in enumerate(PLANTS):
         out = Path(args.out) / f"plant{i}"
         out.mkdir(parents=True, exist_ok=True)
@@ -77,8 +79,12 @@ def main() -> None:
         t = json.loads((out / "identify" / "identification.json").read_text())["tuning"]
         s = t["tuned"]["settings"]
         shown = ", ".join(f"{s[k]:.4g}" for k in SETTINGS)
+        # the plants here differ from the datasheet's in the band or the inertia only, which
+        # map one to one (the dead band would need the µs conversion)
+        own = {model_of[k]: v for k, v in motor.items()}
         print(
             f"| {name} | {vehicle({}, motor, seeds, args.duration)} "
+            f"| {vehicle(own, motor, seeds, args.duration)} "
             f"| {vehicle(identified, motor, seeds, args.duration)} "
             f"| {vehicle(written, motor, seeds, args.duration)} | {shown} "
             f"| {t['identified']['objective']:.2f} → {t['tuned']['objective']:.2f}, "
