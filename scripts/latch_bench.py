@@ -20,12 +20,12 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=200_000)
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
-    base = Config()
-    latch = dataclasses.replace(
-        base, controller=dataclasses.replace(base.controller, servo_latch_model=True)
+    latch = Config()  # the latch model is the default
+    off = dataclasses.replace(
+        latch, controller=dataclasses.replace(latch.controller, servo_latch_model=False)
     )
     variants = []
-    for name, cfg in (("servo (latch model off)", base), ("servo, latch model", latch)):
+    for name, cfg in (("servo (latch model off)", off), ("servo, latch model", latch)):
         step, calls, _ = record_closed_loop(cfg, "servo", 50_000)
         variants.append((name, step, calls))
     rows: dict[str, list[tuple[float, float]]] = {name: [] for name, _, _ in variants}
