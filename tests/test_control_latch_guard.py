@@ -3,7 +3,8 @@
 
 The loop command -> model tilt -> inferred base -> command has gain above one with the latch
 model; only the servos' real motion cancels it.  The guard takes the trust away while the
-motor commands change faster than a servo can follow."""
+motor commands change faster than a servo can follow, or while they swing back and forth at
+the 20-30 Hz the loop through the model oscillates at on a still base."""
 
 import dataclasses
 import math
@@ -14,8 +15,11 @@ import numpy as np
 from stewart_balance.analysis import faults as fm
 from stewart_balance.analysis.bench import record_closed_loop
 from stewart_balance.config import Config, config_from_mapping
+from stewart_balance.control.frame_phase import FramePhaseEstimate
 from stewart_balance.control.loop import ControlStep
+from stewart_balance.control.servo_latch import OFF_PERIOD_HOLD_S, ServoLatchModel
 from stewart_balance.errors import ConfigError
+from stewart_balance.kinematics.geometry import Geometry
 from stewart_balance.sim.simulator import simulate
 
 ONSET_S = 3.0
@@ -24,6 +28,9 @@ ONSET_S = 3.0
 # with it 4.10°.  0.3° of margin over the default's own peak.
 DEFAULT_JAM_PEAK_DEG = 4.19
 JAM_MARGIN_DEG = 0.3
+# No guard at all: neither of its two statistics.
+UNGUARDED = {"servo_latch_guard_rate_rad_s": 0.0, "servo_latch_swing_rate_rad_s": 0.0}
+DT = 0.002
 
 
 def _latch_cfg(**controller: Any) -> Config:
@@ -50,7 +57,7 @@ def test_a_jammed_servo_trips_the_guard_and_the_peak_stays_the_defaults() -> Non
     assert peak <= DEFAULT_JAM_PEAK_DEG + JAM_MARGIN_DEG, peak  # degrees
     # The same run without the guard leaves that bound (the loop through the model runs
     # away): the bound is one this test can miss.
-    unguarded, none = _jammed_run(_latch_cfg(servo_latch_guard_rate_rad_s=0.0))
+    unguarded, none = _jammed_run(_latch_cfg(**UNGUARDED))
     assert none == 0
     assert unguarded > DEFAULT_JAM_PEAK_DEG + JAM_MARGIN_DEG, unguarded
 
@@ -96,9 +103,7 @@ def test_a_replay_without_plant_keeps_the_commands_bounded() -> None:
     # 2.1e-10 rad measured (the default step: 7.7e-12); without the guard 1.95 rad
     assert spread < 1e-8, spread  # rad
     cfg = Config()
-    off = dataclasses.replace(
-        cfg, controller=dataclasses.replace(cfg.controller, servo_latch_guard_rate_rad_s=0.0)
-    )
+    off = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, **UNGUARDED))
     unguarded, _ = _replay_spread(off)
     assert unguarded > 0.1, unguarded  # rad: the bound above is one this test can miss
 
@@ -108,6 +113,9 @@ def test_the_guard_settings_are_validated() -> None:
         ("servo_latch_guard_rate_rad_s", -1.0),
         ("servo_latch_guard_tau_s", 0.0),
         ("servo_latch_guard_hold_s", math.nan),
+        ("servo_latch_swing_rate_rad_s", -1.0),
+        ("servo_latch_swing_lag_s", 0.0),
+        ("servo_latch_swing_settle_s", math.inf),
     ):
         try:
             config_from_mapping({"controller": {key: bad}})
@@ -115,3 +123,108 @@ def test_the_guard_settings_are_validated() -> None:
             assert key in str(e)
         else:
             raise AssertionError(f"{key} = {bad} accepted")
+
+
+def _trusted_model(**guard: float) -> ServoLatchModel:
+    """A latch model on a known frame phase, at rest at home until it has been trusted for
+    0.5 s (the swing's settling time of 0.2 s passed)."""
+    geom = Geometry()
+    model = ServoLatchModel(geom, 0.0, FramePhaseEstimate(known_phase_s=0.0), **guard)
+    h = geom.home_motor_angle_rad
+    for _ in range(round((OFF_PERIOD_HOLD_S + 0.5) / DT)):
+        model.follow((h, h, h), 0.0, 0.0, 0.0, 0.0, 0.0, False, DT)
+    assert model.trusted
+    return model
+
+
+def _drive(model: ServoLatchModel, commands: Any, ticks: int) -> None:
+    for k in range(ticks):
+        model.follow(commands(k * DT), 0.0, 0.0, 0.0, 0.0, 0.0, False, DT)
+
+
+def test_the_swing_trips_on_commands_that_reverse_not_on_one_way_ones() -> None:
+    # 25 Hz, 2.9° on all three motors: the rate statistic ≈ 2.9°·2π·25/s·√(3/2) = 9.6 rad/s,
+    # far below its 60 rad/s; the swing, at a lag of half the period, as large.
+    h = Geometry().home_motor_angle_rad
+    amp = math.radians(2.9)
+
+    def swing(t: float) -> tuple[float, float, float]:
+        c = h + amp * math.sin(2.0 * math.pi * 25.0 * t)
+        return (c, c, c)
+
+    guard = {"guard_rate_rad_s": 60.0, "swing_rate_rad_s": 6.0}
+    model = _trusted_model(**guard)
+    _drive(model, swing, 100)  # 0.2 s
+    assert model.guard_trips == 1 and not model.trusted
+    # Without the swing statistic the rate alone lets it through.
+    model = _trusted_model(guard_rate_rad_s=60.0)
+    _drive(model, swing, 100)
+    assert model.guard_trips == 0 and model.trusted
+    # The same rate one way (a ramp of each motor at 2.9°·2π·25/s, 0.2 s): no swing.
+    model = _trusted_model(**guard)
+    _drive(model, lambda t: (h + amp * 157.08 * t,) * 3, 100)
+    assert model.guard_trips == 0 and model.trusted
+
+
+def test_the_swing_is_not_counted_until_the_model_has_been_trusted_its_settling_time() -> None:
+    geom = Geometry()
+    h = geom.home_motor_angle_rad
+    amp = math.radians(2.9)
+    model = ServoLatchModel(
+        geom, 0.0, FramePhaseEstimate(known_phase_s=0.0), swing_rate_rad_s=6.0, swing_settle_s=0.2
+    )
+    k = 0
+    while not model.trusted:
+        model.follow((h, h, h), 0.0, 0.0, 0.0, 0.0, 0.0, False, DT)
+        k += 1
+    # the change-over's own ringing: a swing from the first trusted tick
+    trusted_at = k
+    tripped_at = None
+    for k in range(trusted_at, trusted_at + 200):
+        c = h + amp * math.sin(2.0 * math.pi * 25.0 * (k - trusted_at) * DT)
+        model.follow((c, c, c), 0.0, 0.0, 0.0, 0.0, 0.0, False, DT)
+        if model.guard_trips and tripped_at is None:
+            tripped_at = k
+    assert tripped_at is not None
+    # trips at the end of the settling time (its statistic is well above the limit by then)
+    assert abs((tripped_at - trusted_at) * DT - 0.2) <= 2 * DT  # s
+
+
+def _level_hold_peak(seed: int, duration_s: float, **controller: float) -> tuple[float, int]:
+    """level-hold: the platform's largest tilt after 2 s (°) and the guard's trips."""
+    held: list[ControlStep] = []
+    r = simulate(
+        _latch_cfg(**controller),
+        "level-hold",
+        duration_s,
+        seed,
+        on_setup=lambda s, p: held.append(s),
+    )
+    lm = held[0].latch_model
+    assert lm is not None
+    return float(r.metrics(2.0)["platform_tilt_max_deg"]), lm.guard_trips
+
+
+def test_the_still_base_oscillation_is_stopped_by_the_swing() -> None:
+    # level-hold seed 7 (docs/control.md, "The still-base oscillation"): without the swing
+    # the loop through the model oscillates at 25 Hz from 9.05 s and the platform reaches
+    # 3.51°; with it the guard trips at 9.14 s (0.29° then) and the run peaks at 0.50°.
+    peak, trips = _level_hold_peak(7, 10.0)
+    assert trips >= 1
+    assert peak < 1.0, peak  # degrees: 100 60-s runs peak at 0.2-0.95°
+    peak, trips = _level_hold_peak(7, 10.0, servo_latch_swing_rate_rad_s=0.0)
+    assert trips == 0
+    assert peak > 3.0, peak  # degrees: the bound above is one this test can miss
+
+
+def test_back_to_the_latch_model_its_tilt_fades_in() -> None:
+    # level-hold seed 83: the swing trips the guard at 16.95 s; 1 s later the latch model is
+    # trusted again, and changed over at once its tilt steps and sets off the same
+    # oscillation (3.08° at 18.08 s, inside the swing's settling time); faded in over 0.1 s,
+    # the run peaks at 0.78° (docs/control.md).
+    peak, trips = _level_hold_peak(83, 19.0)
+    assert trips >= 1
+    assert peak < 1.0, peak  # degrees
+    peak, trips = _level_hold_peak(83, 19.0, servo_latch_switch_tau_s=0.0)
+    assert trips >= 1
+    assert peak > 2.5, peak  # degrees: the bound above is one this test can miss

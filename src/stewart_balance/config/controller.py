@@ -288,6 +288,43 @@ class ControllerConfig:
         low=0.0,
         high=1000.0,
     )
+    servo_latch_switch_tau_s: float = setting(
+        0.1,
+        "Latch model: when the step changes back to it (after its guard or an overrun), the "
+        "mechanism tilt fades from the delay + lag model's to the latch model's with this "
+        "time constant, s; 0 = at once, as at its first change-over after a reset.",
+        low=0.0,
+        high=10.0,
+    )
+    servo_latch_swing_rate_rad_s: float = setting(
+        6.0,
+        "Latch model's runaway guard, its second statistic: while the swing of the motor "
+        "commands (the root of the negative part of the product of their changes now and "
+        "servo_latch_swing_lag_s ago, per s², summed over the motors, smoothed over "
+        "servo_latch_guard_tau_s) is above this the latch model is not trusted, as above: the "
+        "loop through the model can oscillate at 25 Hz on a still base. rad/s; fault-free "
+        "vehicle runs peak below 0.5, the oscillation passes 5 some 40 ms before the "
+        "commands' rate reaches 12, a 10° base step while the model is trusted rings at "
+        "3-23 (and may trip it; docs/control.md); 0 = none.",
+        low=0.0,
+        high=1000.0,
+    )
+    servo_latch_swing_lag_s: float = setting(
+        0.02,
+        "Latch model's runaway guard: the lag of the swing statistic, s (half the period of "
+        "the oscillation it looks for).",
+        low=0.0,
+        low_open=True,
+        high=1.0,
+    )
+    servo_latch_swing_settle_s: float = setting(
+        0.2,
+        "Latch model's runaway guard: the swing counts only once the latch model has been "
+        "trusted this long, s (the change-over to it rings with reversals at up to 30 rad/s "
+        "for some 100 ms).",
+        low=0.0,
+        high=60.0,
+    )
     servo_latch_guard_tau_s: float = setting(
         0.02,
         "Latch model's runaway guard: time constant of the smoothing of the squared command "

@@ -130,6 +130,7 @@ def control_step_from_config(
         acc_clip_hold_s=c.acc_clip_hold_s,
         coast_own_tracker=cfg.runtime.coast_own_tracker,
         latch_model=latch,
+        latch_switch_tau_s=c.servo_latch_switch_tau_s,
         latch_prediction=(
             c.servo_latch_latency_s,
             c.servo_latch_accel_s2,
@@ -167,5 +168,8 @@ def latch_model_from_config(cfg: Config) -> ServoLatchModel:
         guard_rate_rad_s=c.servo_latch_guard_rate_rad_s,
         guard_tau_s=c.servo_latch_guard_tau_s,
         guard_hold_s=c.servo_latch_guard_hold_s,
+        swing_rate_rad_s=c.servo_latch_swing_rate_rad_s,
+        swing_lag_s=c.servo_latch_swing_lag_s,
+        swing_settle_s=c.servo_latch_swing_settle_s,
         load_nm=c.servo_model_load_nm,
     )

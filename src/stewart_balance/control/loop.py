@@ -285,6 +285,13 @@ class ControlStep:
         "latch_prediction",
         "_pre_latch",
         "_latch_on",
+        "latch_switch_tau_s",
+        "_sw_roll",
+        "_sw_pitch",
+        "_sw_dt",
+        "_sw_k",
+        "_sw_armed",
+        "_sw_left",
     )
 
     def __init__(
@@ -333,12 +340,20 @@ class ControlStep:
         latch_model: ServoLatchModel | None = None,
         latch_prediction: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
         coast_own_tracker: bool = False,
+        latch_switch_tau_s: float = 0.0,
     ) -> None:
         self.geometry = geometry
         self.latch_model = latch_model
         self.latch_prediction = latch_prediction
         self._pre_latch = (latency_s, prediction_accel_s2, base_tracker_tau_s, base_level_kp)
         self._latch_on = False
+        self.latch_switch_tau_s = latch_switch_tau_s
+        self._sw_roll = 0.0
+        self._sw_pitch = 0.0
+        self._sw_dt = 0.0
+        self._sw_k = 0.0
+        self._sw_armed = False
+        self._sw_left = 0
         self.estimator = estimator
         self.pids = pids
         self.levelling = levelling
@@ -441,6 +456,10 @@ class ControlStep:
         if lm is not None:
             lm.reset(not in_motion)
             self._use_latch_model(False)
+        self._sw_roll = 0.0
+        self._sw_pitch = 0.0
+        self._sw_armed = False
+        self._sw_left = 0
         self.setpoints = (home, home, home)
         if self.pids is not None:
             for pid in self.pids:
@@ -1227,10 +1246,31 @@ class ControlStep:
         m.follow(self.cmd_roll, self.cmd_pitch, self.cmd_yaw, dt_s)
         on = lm.trusted
         if on != self._latch_on:
+            if not on:
+                self._sw_armed = True
+            elif self._sw_armed and self.latch_switch_tau_s > 0.0:
+                # Back to the latch model (after its guard or an overrun): bumpless, the tilt
+                # the step used so far (the delay + lag model's) minus the latch model's,
+                # fading over latch_switch_tau_s (for 5 of them); a step in the mechanism tilt
+                # is a step in the inferred base, which the prediction differentiates.
+                self._sw_roll = m.roll - lm.roll
+                self._sw_pitch = m.pitch - lm.pitch
+                if dt_s != self._sw_dt:
+                    self._sw_dt = dt_s
+                    self._sw_k = math.exp(-dt_s / self.latch_switch_tau_s)
+                self._sw_left = max(1, round(5.0 * self.latch_switch_tau_s / dt_s))
             self._use_latch_model(on)
         if on:
-            m.roll = lm.roll
-            m.pitch = lm.pitch
+            if self._sw_left > 0:
+                self._sw_left -= 1
+                k = self._sw_k
+                self._sw_roll *= k
+                self._sw_pitch *= k
+                m.roll = lm.roll + self._sw_roll
+                m.pitch = lm.pitch + self._sw_pitch
+            else:
+                m.roll = lm.roll
+                m.pitch = lm.pitch
             m.yaw = lm.yaw
 
     def _mechanism_from_encoders(self, angles: tuple[float, ...]) -> None:

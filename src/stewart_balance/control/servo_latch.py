@@ -2,7 +2,7 @@
 
 The commands are latched at the frame boundaries that control/frame_phase.py estimates, then
 each servo's own position loop (dead band, P drive, torque–speed line, friction, inertia) is
-followed one step per tick, as actuators/servo.py simulates it but in its own code.  Off by
+followed one step per tick, as actuators/servo.py simulates it but in its own code.  On by
 default (``[controller] servo_latch_model``); docs/control.md says why and what it measured.
 Plain ``math``.
 """
@@ -86,6 +86,9 @@ class ServoLatchModel:
     ServoMotor.step's ``load_torque_nm``: a weight that pulls a crank down is negative);
     under it the servo rests off its target, where its P drive holds the load.  Parameters
     in SI; ``frame`` the :class:`FramePhaseEstimate` that says when the latch is.
+    The runaway guard (:meth:`follow`): ``guard_rate_rad_s`` (0: off), ``guard_tau_s``,
+    ``guard_hold_s`` for the commands' rate; ``swing_rate_rad_s`` (0: off), ``swing_lag_s``,
+    ``swing_settle_s`` for their swing.
     """
 
     __slots__ = (
@@ -125,6 +128,14 @@ class ServoLatchModel:
         "_guard_k",
         "_guard_s2",
         "_guard_left_s",
+        "swing_rate_rad_s",
+        "swing_lag_s",
+        "swing_settle_s",
+        "_trusted_s",
+        "_swing_lim2",
+        "_swing_s2",
+        "_swing_ring",
+        "_swing_i",
         "_prev_cmd",
         "_trusted_before",
     )
@@ -146,6 +157,9 @@ class ServoLatchModel:
         guard_tau_s: float = 0.02,
         guard_hold_s: float = 1.0,
         load_nm: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        swing_rate_rad_s: float = 0.0,
+        swing_lag_s: float = 0.02,
+        swing_settle_s: float = 0.2,
     ) -> None:
         self.frame = frame
         l0, l1, l2 = load_nm
@@ -164,6 +178,13 @@ class ServoLatchModel:
         self.guard_hold_s = guard_hold_s
         r = guard_rate_rad_s
         self._guard_lim2 = r * r if r > 0.0 else math.inf
+        # its second statistic, the swing (see follow): off with a rate of 0
+        self.swing_rate_rad_s = swing_rate_rad_s
+        self.swing_lag_s = swing_lag_s
+        self.swing_settle_s = swing_settle_s
+        r = swing_rate_rad_s
+        self._swing_lim2 = r * r if r > 0.0 else math.inf
+        self._swing_ring: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)]
         self._guard_a = 0.0
         self._guard_k = 0.0
         self.guard_trips = 0  # times the guard took the trust away (kept over reset())
@@ -195,6 +216,11 @@ class ServoLatchModel:
     def _set_dt(self, dt_s: float) -> None:
         """The speed's decay over one tick of dt_s (s)."""
         self._dt = dt_s
+        # the swing's lag in ticks of this length (at least one)
+        n = max(1, round(self.swing_lag_s / dt_s))
+        if n != len(self._swing_ring):
+            self._swing_ring = [(0.0, 0.0, 0.0)] * n
+            self._swing_i = 0
         self._decay = math.exp(-dt_s * self.inv_inertia / self._inv_damp)
         # the guard's smoothing over one tick, and the same per (rad/tick)² of command change
         tau = self.guard_tau_s
@@ -221,6 +247,10 @@ class ServoLatchModel:
         self._off_s = OFF_PERIOD_HOLD_S
         self._guard_s2 = 0.0
         self._guard_left_s = 0.0
+        self._swing_s2 = 0.0
+        self._swing_ring = [(0.0, 0.0, 0.0)] * len(self._swing_ring)
+        self._swing_i = 0
+        self._trusted_s = 0.0
         self._prev_cmd = (h, h, h)
         self._trusted_before = False
         if frame_too:
@@ -263,20 +293,46 @@ class ServoLatchModel:
         # counted from the last tick above it (docs/control.md).
         # The commands of the first tick after a change of trust step by design (the other
         # model's tilt, the other prediction settings): that change is not counted.
+        # The swing: a loop through the model can also oscillate at 25 Hz on a still base
+        # (a servo's start or stop that the model and the servo disagree on sets it off,
+        # the servo's dead band keeps smaller errors from doing so), commands and servos in
+        # antiphase, growing 1.6x a period, long before the commands are fast in the sense
+        # above.  Its statistic: the part of the product of the command changes now and
+        # swing_lag_s ago (half that period) that is negative, summed over the motors and
+        # smoothed as s² (rad²/s²); a base step or the vehicle's motion rarely reverses the
+        # commands' direction in swing_lag_s (docs/control.md).
         p = self._prev_cmd
         self._prev_cmd = (commands[0], commands[1], commands[2])
         was = self.trusted
         s2 = self._guard_s2
+        o2 = self._swing_s2
+        a = self._guard_a
+        ring = self._swing_ring
+        j = self._swing_i
+        old = ring[j]
         if was == self._trusted_before:
             d0 = commands[0] - p[0]
             d1 = commands[1] - p[1]
             d2 = commands[2] - p[2]
-            s2 += self._guard_k * (d0 * d0 + d1 * d1 + d2 * d2) - self._guard_a * s2
+            k = self._guard_k
+            s2 += k * (d0 * d0 + d1 * d1 + d2 * d2) - a * s2
+            q = d0 * old[0] + d1 * old[1] + d2 * old[2]
+            o2 += (-k * q if q < 0.0 else 0.0) - a * o2
+            ring[j] = (d0, d1, d2)
         else:
-            s2 -= self._guard_a * s2
+            s2 -= a * s2
+            o2 -= a * o2
+            ring[j] = (0.0, 0.0, 0.0)
+        j += 1
+        self._swing_i = 0 if j == len(ring) else j
         self._trusted_before = was
         self._guard_s2 = s2
-        if s2 > self._guard_lim2:
+        self._swing_s2 = o2
+        # the switch to the model rings with reversals too: the swing counts only once the
+        # model has been trusted for swing_settle_s
+        t_on = self._trusted_s + dt_s if was else 0.0
+        self._trusted_s = t_on
+        if s2 > self._guard_lim2 or (o2 > self._swing_lim2 and t_on > self.swing_settle_s):
             if was and self._guard_left_s <= 0.0:
                 self.guard_trips += 1
             self._guard_left_s = self.guard_hold_s
