@@ -63,6 +63,9 @@ def _servo_tick(
 # sustained overrun left the 3° band with it (4.0°), inside it with the delay + lag model
 # (0.7°); after the safe pose its prediction restarted with a 5° swing.
 OFF_PERIOD_HOLD_S = 0.5
+# The swing's ring of command changes holds at most this many ticks (a period far below the
+# lag, however it came, must not allocate without bound).
+SWING_MAX_TICKS = 1000
 
 
 class ServoLatchModel:
@@ -216,11 +219,6 @@ class ServoLatchModel:
     def _set_dt(self, dt_s: float) -> None:
         """The speed's decay over one tick of dt_s (s)."""
         self._dt = dt_s
-        # the swing's lag in ticks of this length (at least one)
-        n = max(1, round(self.swing_lag_s / dt_s))
-        if n != len(self._swing_ring):
-            self._swing_ring = [(0.0, 0.0, 0.0)] * n
-            self._swing_i = 0
         self._decay = math.exp(-dt_s * self.inv_inertia / self._inv_damp)
         # the guard's smoothing over one tick, and the same per (rad/tick)² of command change
         tau = self.guard_tau_s
@@ -278,6 +276,13 @@ class ServoLatchModel:
         period = self._dt0
         if period == 0.0:
             self._dt0 = period = dt_s
+            # the swing's lag in ticks of the period (1 to SWING_MAX_TICKS)
+            q = self.swing_lag_s / dt_s
+            n = int(q + 0.5) if q < SWING_MAX_TICKS else SWING_MAX_TICKS
+            n = n if n > 1 else 1
+            if n != len(self._swing_ring):
+                self._swing_ring = [(0.0, 0.0, 0.0)] * n
+                self._swing_i = 0
         if abs(dt_s - period) > 0.01 * period:
             self._off_s = OFF_PERIOD_HOLD_S
         elif self._off_s > 0.0:
