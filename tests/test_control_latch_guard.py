@@ -100,7 +100,7 @@ def _replay_spread(cfg: Config) -> tuple[float, int]:
 def test_a_replay_without_plant_keeps_the_commands_bounded() -> None:
     spread, trips = _replay_spread(Config())
     assert trips >= 1
-    # 2.1e-10 rad measured (the default step: 7.7e-12); without the guard 1.95 rad
+    # 2.5e-10 rad measured (the delay + lag model: 7.7e-12); without the guard 1.95 rad
     assert spread < 1e-8, spread  # rad
     cfg = Config()
     off = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, **UNGUARDED))
@@ -217,14 +217,23 @@ def test_the_still_base_oscillation_is_stopped_by_the_swing() -> None:
     assert peak > 3.0, peak  # degrees: the bound above is one this test can miss
 
 
+def _overrun_peak(**controller: float) -> float:
+    """vehicle seed 1, 9 s, one 20 ms loop stall at 3 s (tests/test_fault_matrix.py's
+    sim-overrun-once; the base's motion depends on the run's length): the platform's
+    largest tilt from the stall to 1 s after it (°)."""
+    r = fm.simulate_with_faults(
+        _latch_cfg(**controller), "vehicle", 9.0, 1, overruns=[fm.LoopOverrun(ONSET_S, 0.0, 0.02)]
+    )
+    sig = r.signals
+    tilt = fm.tilt_deg(sig["platform_roll_rad"], sig["platform_pitch_rad"])
+    return fm.max_in_window(sig["time_s"], tilt, ONSET_S, ONSET_S + 1.02)
+
+
 def test_back_to_the_latch_model_its_tilt_fades_in() -> None:
-    # level-hold seed 83: the swing trips the guard at 16.95 s; 1 s later the latch model is
-    # trusted again, and changed over at once its tilt steps and sets off the same
-    # oscillation (3.08° at 18.08 s, inside the swing's settling time); faded in over 0.1 s,
-    # the run peaks at 0.78° (docs/control.md).
-    peak, trips = _level_hold_peak(83, 19.0)
-    assert trips >= 1
-    assert peak < 1.0, peak  # degrees
-    peak, trips = _level_hold_peak(83, 19.0, servo_latch_switch_tau_s=0.0)
-    assert trips >= 1
-    assert peak > 2.5, peak  # degrees: the bound above is one this test can miss
+    # The stall makes the latch model untrusted for 0.5 s (OFF_PERIOD_HOLD_S); changed back
+    # at once, its tilt steps the inferred base and the platform reaches 0.92°; faded in
+    # over 0.1 s, 0.63° (docs/control.md).
+    faded = _overrun_peak()
+    at_once = _overrun_peak(servo_latch_switch_tau_s=0.0)
+    assert faded < 0.75, faded  # degrees
+    assert at_once > 0.85, at_once  # degrees: the bound above is one this test can miss

@@ -354,9 +354,12 @@ def test_micropython_control_step_equals_cpython(
     node: str, tmp_path: Path, replay_modules: list[str], variant: str, estimator: str | None
 ) -> None:
     """Servo variants: every output to 1e-9 (measured: 4.2e-11 rad with the latch-aware
-    servo model, the default; ~6e-14 rad with the delay + lag model alone).  The recorded
-    run has no rest calibration and runs away with the latch model; its runaway guard
-    then hands the step to the delay + lag model, so the replay stays comparable."""
+    servo model, the default, before its guard's swing; 2.0e-10 rad with it; ~6e-14 rad with
+    the delay + lag model alone).  The recorded run has no rest calibration and runs away
+    with the latch model; its runaway guard then hands the step to the delay + lag model, so
+    the replay stays comparable.  While the model is trusted the replay (no plant) amplifies
+    the interpreters' one-ulp differences (1e-13 → 2e-11 over 0.25 s): the shorter those
+    stretches, the closer the two."""
     worst = compare(node, tmp_path, replay_modules, variant, estimator)
     assert max(worst.values()) < TOL, worst
 
@@ -402,7 +405,9 @@ def test_micropython_latch_model_equals_cpython(
     cfg = dataclasses.replace(
         cfg,
         plant=dataclasses.replace(cfg.plant, calibrate_s=0.0),
-        controller=dataclasses.replace(cfg.controller, servo_latch_guard_rate_rad_s=0.0),
+        controller=dataclasses.replace(
+            cfg.controller, servo_latch_guard_rate_rad_s=0.0, servo_latch_swing_rate_rad_s=0.0
+        ),
     )
     step, args, _ = record_closed_loop(cfg, "servo_latch", TICKS)
     assert step.latch_model is not None

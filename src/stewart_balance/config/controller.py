@@ -319,9 +319,9 @@ class ControllerConfig:
     )
     servo_latch_swing_settle_s: float = setting(
         0.2,
-        "Latch model's runaway guard: the swing counts only once the latch model has been "
-        "trusted this long, s (the change-over to it rings with reversals at up to 30 rad/s "
-        "for some 100 ms).",
+        "Latch model's runaway guard: after a reset the swing counts only once the latch "
+        "model has been trusted this long, s (its first change-over rings with reversals at "
+        "up to 30 rad/s for some 100 ms; the later ones fade in, servo_latch_switch_tau_s).",
         low=0.0,
         high=60.0,
     )

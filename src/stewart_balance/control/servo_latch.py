@@ -135,6 +135,7 @@ class ServoLatchModel:
         "swing_lag_s",
         "swing_settle_s",
         "_trusted_s",
+        "_swing_on",
         "_swing_lim2",
         "_swing_s2",
         "_swing_ring",
@@ -249,6 +250,7 @@ class ServoLatchModel:
         self._swing_ring = [(0.0, 0.0, 0.0)] * len(self._swing_ring)
         self._swing_i = 0
         self._trusted_s = 0.0
+        self._swing_on = False
         self._prev_cmd = (h, h, h)
         self._trusted_before = False
         if frame_too:
@@ -333,11 +335,14 @@ class ServoLatchModel:
         self._trusted_before = was
         self._guard_s2 = s2
         self._swing_s2 = o2
-        # the switch to the model rings with reversals too: the swing counts only once the
-        # model has been trusted for swing_settle_s
+        # The first change-over to the model after a reset rings with reversals too: the
+        # swing counts once the model has been trusted for swing_settle_s, and from then on
+        # until the next reset (a change back fades in: ControlStep._follow_latch).
         t_on = self._trusted_s + dt_s if was else 0.0
         self._trusted_s = t_on
-        if s2 > self._guard_lim2 or (o2 > self._swing_lim2 and t_on > self.swing_settle_s):
+        if t_on > self.swing_settle_s:
+            self._swing_on = True
+        if s2 > self._guard_lim2 or (o2 > self._swing_lim2 and self._swing_on):
             if was and self._guard_left_s <= 0.0:
                 self.guard_trips += 1
             self._guard_left_s = self.guard_hold_s
