@@ -4,7 +4,7 @@
 The loop command -> model tilt -> inferred base -> command has gain above one with the latch
 model; only the servos' real motion cancels it.  The guard takes the trust away while the
 motor commands change faster than a servo can follow, or while they swing back and forth at
-the 20-30 Hz the loop through the model oscillates at on a still base."""
+the 25 Hz the loop through the model oscillates at on a still base."""
 
 import dataclasses
 import math
@@ -162,7 +162,7 @@ def test_the_swing_trips_on_commands_that_reverse_not_on_one_way_ones() -> None:
     assert model.guard_trips == 0 and model.trusted
     # The same rate one way (a ramp of each motor at 2.9°·2π·25/s, 0.2 s): no swing.
     model = _trusted_model(**guard)
-    _drive(model, lambda t: (h + amp * 157.08 * t,) * 3, 100)
+    _drive(model, lambda t: (h + amp * 2.0 * math.pi * 25.0 * t,) * 3, 100)
     assert model.guard_trips == 0 and model.trusted
 
 

@@ -288,7 +288,6 @@ class ControlStep:
         "latch_switch_tau_s",
         "_sw_roll",
         "_sw_pitch",
-        "_sw_dt",
         "_sw_k",
         "_sw_armed",
         "_sw_left",
@@ -350,7 +349,6 @@ class ControlStep:
         self.latch_switch_tau_s = latch_switch_tau_s
         self._sw_roll = 0.0
         self._sw_pitch = 0.0
-        self._sw_dt = 0.0
         self._sw_k = 0.0
         self._sw_armed = False
         self._sw_left = 0
@@ -1255,9 +1253,7 @@ class ControlStep:
                 # is a step in the inferred base, which the prediction differentiates.
                 self._sw_roll = m.roll - lm.roll
                 self._sw_pitch = m.pitch - lm.pitch
-                if dt_s != self._sw_dt:
-                    self._sw_dt = dt_s
-                    self._sw_k = math.exp(-dt_s / self.latch_switch_tau_s)
+                self._sw_k = math.exp(-dt_s / self.latch_switch_tau_s)
                 self._sw_left = max(1, round(5.0 * self.latch_switch_tau_s / dt_s))
             self._use_latch_model(on)
         if on:
